@@ -1,0 +1,75 @@
+//! Attitude algebra: the exact quaternion exponential of a rotation vector, and Euler angles
+//! (roll, pitch, yaw; z-y-x) of a body→NED quaternion.
+
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+/// Exact exp of the rotation vector `phi_rad` as a unit quaternion.
+///
+/// Below 0.01 rad the sin/cos pair is replaced by its Taylor series to the θ⁸ term, which is
+/// exact to the last bit there (the next term is below 1e-24) and avoids trigonometry on the
+/// per-sample path, where increments are ~1e-5 rad.
+#[inline]
+pub fn exp_rotation(phi_rad: &Vector3<f64>) -> UnitQuaternion<f64> {
+    let t2 = phi_rad.norm_squared();
+    let (w, s) = if t2 < 1e-4 {
+        // x = θ²/4; cos(θ/2) and sin(θ/2)/θ as series in x.
+        let x = 0.25 * t2;
+        let c = 1.0 - x / 2.0 * (1.0 - x / 12.0 * (1.0 - x / 30.0 * (1.0 - x / 56.0)));
+        let s = 0.5 * (1.0 - x / 6.0 * (1.0 - x / 20.0 * (1.0 - x / 42.0 * (1.0 - x / 72.0))));
+        (c, s)
+    } else {
+        let t = t2.sqrt();
+        let (sh, ch) = (0.5 * t).sin_cos();
+        (ch, sh / t)
+    };
+    UnitQuaternion::new_unchecked(Quaternion::new(
+        w,
+        s * phi_rad.x,
+        s * phi_rad.y,
+        s * phi_rad.z,
+    ))
+}
+
+/// Body→NED quaternion from roll, pitch, yaw (rad), z-y-x convention.
+pub fn from_euler_rad(roll: f64, pitch: f64, yaw: f64) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_euler_angles(roll, pitch, yaw)
+}
+
+/// Roll, pitch, yaw (rad) of a body→NED quaternion, z-y-x convention.
+pub fn to_euler_rad(q: &UnitQuaternion<f64>) -> Vector3<f64> {
+    let (r, p, y) = q.euler_angles();
+    Vector3::new(r, p, y)
+}
+
+/// Re-normalises a quaternion that has drifted by rounding.
+#[inline]
+pub fn renormalize(q: &UnitQuaternion<f64>) -> UnitQuaternion<f64> {
+    let raw = q.into_inner();
+    // One Newton step of 1/sqrt: q has |q|² = 1 + ε with ε ~ 1e-16, so this is exact.
+    let n2 = raw.norm_squared();
+    UnitQuaternion::new_unchecked(raw * (1.5 - 0.5 * n2))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn series_and_trig_branches_agree_with_nalgebra() {
+        for &mag in &[1e-9, 1e-5, 3e-3, 0.0099, 0.0101, 0.5, 2.0] {
+            let v = Vector3::new(0.3, -0.5, 0.8).normalize() * mag;
+            let ours = exp_rotation(&v);
+            let reference = UnitQuaternion::from_scaled_axis(v);
+            let d = (ours.into_inner() - reference.into_inner()).norm();
+            assert!(d < 2e-16, "θ = {mag}: {d}");
+            assert!((ours.into_inner().norm() - 1.0).abs() < 2e-16);
+        }
+    }
+
+    #[test]
+    fn euler_round_trip() {
+        let q = from_euler_rad(0.1, -0.2, 1.3);
+        let e = to_euler_rad(&q);
+        assert!((e - Vector3::new(0.1, -0.2, 1.3)).norm() < 1e-14);
+    }
+}

@@ -1,0 +1,286 @@
+//! The model configuration in SI units, derived once from the table's [`Parameters`].
+//!
+//! This is the one place where the study's noise numbers are given their meaning:
+//! - **Gauss–Markov** ḃ = −b/τ + w. With `gm_convention = 0` (default, the study's reading:
+//!   "the driving noise is the derivative of a Wiener process") the `*_gm_drive_*` value is
+//!   the density q of w, in unit/√s; with `gm_convention = 1` it is the steady-state σ, and
+//!   q = σ·√(2/τ). Exact discretisation: b⁺ = e^(−dt/τ) b + q √(τ/2 · (1 − e^(−2dt/τ))) n;
+//!   τ = ∞ gives b⁺ = b + q √dt n, a random walk.
+//! - **White sampling noise**: with `white_convention = 0` (default) the value is σ per
+//!   sample at the IMU rate; with `1` it is a density N, σ per sample = N/√dt. Either way
+//!   the equivalent density used by the covariance companion is σ_sample·√dt.
+
+use crate::earth::{G0_MPS2, Terms};
+use crate::mechanization::Defect;
+use crate::source::{Source, SourceSet};
+use model_description::{Parameters, ValueError};
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// Built-in truth trajectories.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Trajectory {
+    /// At rest at the initial point, body aligned with NED (the study).
+    Stationary,
+    /// Level coordinated turn at constant speed and heading rate.
+    CoordinatedTurn {
+        speed_mps: f64,
+        rate_rps: f64,
+        heading0_rad: f64,
+    },
+    /// Specific force and angular rate supplied sample by sample (FMU inputs).
+    External,
+}
+
+/// Noise of one sensor triad in SI units (rad/s for gyros, m/s² for accelerometers).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SensorNoise {
+    pub gm_tau_s: f64,
+    /// Driving-noise density q (unit/√s).
+    pub gm_density: f64,
+    /// e^(−dt/τ).
+    pub gm_phi: f64,
+    /// σ of the per-sample driving increment.
+    pub gm_step_sigma: f64,
+    /// Steady-state σ = q √(τ/2) (∞ for a random walk).
+    pub gm_steady_sigma: f64,
+    pub white_sigma_per_sample: f64,
+    /// Equivalent white density σ_sample √dt (unit/√s).
+    pub white_density: f64,
+    pub const_bias: Vector3<f64>,
+    pub turn_on_sigma: f64,
+    /// Scale-factor σ as a fraction.
+    pub scale_sigma: f64,
+    /// Misalignment σ per off-diagonal element (rad).
+    pub misalign_sigma: f64,
+    /// Rate random walk density (unit/s/√s).
+    pub rrw_density: f64,
+    pub rrw_step_sigma: f64,
+}
+
+/// Everything a run needs, in SI units.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelConfig {
+    pub seed: u64,
+    pub dt_s: f64,
+    pub lat0_rad: f64,
+    pub lon0_rad: f64,
+    pub height0_m: f64,
+    pub trajectory: Trajectory,
+    /// Sources switched on (each also needs a non-zero σ to act).
+    pub sources: SourceSet,
+    pub terms: Terms,
+    #[doc(hidden)]
+    pub defect: Defect,
+    pub init_pos_sigma_m: Vector3<f64>,
+    pub init_vel_sigma_mps: Vector3<f64>,
+    /// Roll, pitch, yaw σ (rad).
+    pub init_att_sigma_rad: Vector3<f64>,
+    pub gm_start_steady: bool,
+    pub gyro: SensorNoise,
+    pub accel: SensorNoise,
+    pub hal_m: f64,
+    pub val_m: f64,
+}
+
+/// Why a configuration was refused.
+pub type ConfigError = ValueError;
+
+fn rule(variable: &str, value: impl ToString, rule: &str) -> ConfigError {
+    ValueError {
+        variable: variable.into(),
+        value: value.to_string(),
+        rule: rule.into(),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn sensor(
+    prefix: &str,
+    dt_s: f64,
+    unit: f64,
+    tau_s: f64,
+    drive: f64,
+    white: f64,
+    gm_convention: i32,
+    white_convention: i32,
+    const_bias: Vector3<f64>,
+    turn_on: f64,
+    scale_ppm: f64,
+    misalign_mrad: f64,
+    rrw: f64,
+    defect: Defect,
+) -> Result<SensorNoise, ConfigError> {
+    let k = if defect == Defect::DoubledSigma { 2.0 } else { 1.0 };
+    let drive = drive * unit * k;
+    let gm_density = match gm_convention {
+        0 => drive,
+        _ if tau_s.is_infinite() => {
+            return Err(rule(
+                &format!("{prefix}_gm_tau_s"),
+                tau_s,
+                "gm_convention = 1 (steady-state σ) needs a finite τ",
+            ));
+        }
+        _ => drive * (2.0 / tau_s).sqrt(),
+    };
+    let (gm_phi, var_factor) = if tau_s.is_infinite() {
+        (1.0, dt_s)
+    } else {
+        // τ/2 · (1 − e^(−2dt/τ)), with expm1 so small dt/τ loses no digits.
+        ((-dt_s / tau_s).exp(), -0.5 * tau_s * (-2.0 * dt_s / tau_s).exp_m1())
+    };
+    let mut gm_step_sigma = gm_density * var_factor.sqrt();
+    if defect == Defect::MissingSqrtDt {
+        gm_step_sigma /= dt_s.sqrt();
+    }
+    let white_sigma_per_sample = match white_convention {
+        0 => white * unit * k,
+        _ => white * unit * k / dt_s.sqrt(),
+    };
+    let rrw_density = rrw * unit * k;
+    Ok(SensorNoise {
+        gm_tau_s: tau_s,
+        gm_density,
+        gm_phi,
+        gm_step_sigma,
+        gm_steady_sigma: gm_density * (0.5 * tau_s).sqrt(),
+        white_sigma_per_sample,
+        white_density: white_sigma_per_sample * dt_s.sqrt(),
+        const_bias: const_bias * unit,
+        turn_on_sigma: turn_on * unit * k,
+        scale_sigma: scale_ppm * 1e-6 * k,
+        misalign_sigma: misalign_mrad * 1e-3 * k,
+        rrw_density,
+        rrw_step_sigma: rrw_density * dt_s.sqrt(),
+    })
+}
+
+impl ModelConfig {
+    /// Converts and checks the table's parameters.
+    pub fn new(p: &Parameters) -> Result<Self, ConfigError> {
+        Self::with_options(p, SourceSet::ALL, Terms::default(), Defect::None)
+    }
+
+    /// As [`ModelConfig::new`], with a source mask, mechanization terms and (tests only) a
+    /// seeded defect.
+    pub fn with_options(
+        p: &Parameters,
+        sources: SourceSet,
+        terms: Terms,
+        defect: Defect,
+    ) -> Result<Self, ConfigError> {
+        p.validate()?;
+        let dt_s = 1.0 / p.imu_rate_hz;
+        let trajectory = if p.truth_from_inputs {
+            Trajectory::External
+        } else {
+            match p.truth_trajectory {
+                0 => Trajectory::Stationary,
+                _ => Trajectory::CoordinatedTurn {
+                    speed_mps: p.turn_speed_mps,
+                    rate_rps: p.turn_rate_dps.to_radians(),
+                    heading0_rad: p.turn_heading_deg.to_radians(),
+                },
+            }
+        };
+        if !matches!(trajectory, Trajectory::Stationary) && p.latitude_deg.abs() > 89.0 {
+            return Err(rule(
+                "latitude_deg",
+                p.latitude_deg,
+                "a moving truth needs |latitude| <= 89° (longitude is singular at the pole)",
+            ));
+        }
+        let dps = 1f64.to_radians();
+        let k = if defect == Defect::DoubledSigma { 2.0 } else { 1.0 };
+        let gyro = sensor(
+            "gyro",
+            dt_s,
+            dps,
+            p.gyro_gm_tau_s,
+            p.gyro_gm_drive_dps,
+            p.gyro_white_dps,
+            p.gm_convention,
+            p.white_convention,
+            Vector3::new(p.gyro_bias_x_dps, p.gyro_bias_y_dps, p.gyro_bias_z_dps),
+            p.gyro_turnon_sigma_dps,
+            p.gyro_scale_sigma_ppm,
+            p.gyro_misalign_sigma_mrad,
+            p.gyro_rrw_dps_per_rts,
+            defect,
+        )?;
+        let accel = sensor(
+            "accel",
+            dt_s,
+            G0_MPS2,
+            p.accel_gm_tau_s,
+            p.accel_gm_drive_g,
+            p.accel_white_g,
+            p.gm_convention,
+            p.white_convention,
+            Vector3::new(p.accel_bias_x_g, p.accel_bias_y_g, p.accel_bias_z_g),
+            p.accel_turnon_sigma_g,
+            p.accel_scale_sigma_ppm,
+            p.accel_misalign_sigma_mrad,
+            p.accel_rrw_g_per_rts,
+            defect,
+        )?;
+        Ok(Self {
+            seed: p.seed as u64,
+            dt_s,
+            lat0_rad: p.latitude_deg.to_radians(),
+            lon0_rad: p.longitude_deg.to_radians(),
+            height0_m: p.height_m,
+            trajectory,
+            sources,
+            terms,
+            defect,
+            init_pos_sigma_m: Vector3::repeat(p.init_pos_sigma_m * k),
+            init_vel_sigma_mps: Vector3::new(
+                p.init_vel_sigma_h_mps,
+                p.init_vel_sigma_h_mps,
+                p.init_vel_sigma_v_mps,
+            ) * k,
+            init_att_sigma_rad: Vector3::new(
+                p.init_roll_sigma_deg,
+                p.init_pitch_sigma_deg,
+                p.init_yaw_sigma_deg,
+            )
+            .map(f64::to_radians)
+                * k,
+            gm_start_steady: p.gm_start_steady,
+            gyro,
+            accel,
+            hal_m: p.hal_m,
+            val_m: p.val_m,
+        })
+    }
+
+    /// Whether `source` is on and has a non-zero magnitude.
+    pub fn active(&self, source: Source) -> bool {
+        if !self.sources.contains(source) {
+            return false;
+        }
+        let nz = |x: f64| x != 0.0;
+        let (g, a) = (&self.gyro, &self.accel);
+        match source {
+            Source::InitPosition => self.init_pos_sigma_m.iter().any(|&x| nz(x)),
+            Source::InitVelocity => self.init_vel_sigma_mps.iter().any(|&x| nz(x)),
+            Source::InitAttitude => self.init_att_sigma_rad.iter().any(|&x| nz(x)),
+            Source::GyroGaussMarkov => nz(g.gm_density),
+            Source::GyroWhite => nz(g.white_sigma_per_sample),
+            Source::AccelGaussMarkov => nz(a.gm_density),
+            Source::AccelWhite => nz(a.white_sigma_per_sample),
+            Source::GyroConstBias => g.const_bias.iter().any(|&x| nz(x)),
+            Source::AccelConstBias => a.const_bias.iter().any(|&x| nz(x)),
+            Source::GyroTurnOn => nz(g.turn_on_sigma),
+            Source::AccelTurnOn => nz(a.turn_on_sigma),
+            Source::GyroScaleFactor => nz(g.scale_sigma),
+            Source::AccelScaleFactor => nz(a.scale_sigma),
+            Source::GyroMisalignment => nz(g.misalign_sigma),
+            Source::AccelMisalignment => nz(a.misalign_sigma),
+            Source::GyroRateRandomWalk => nz(g.rrw_density),
+            Source::AccelRateRandomWalk => nz(a.rrw_density),
+        }
+    }
+}

@@ -1,0 +1,168 @@
+//! One Monte Carlo run: the truth and the INS side by side, sample by sample, and their
+//! difference. Memory is fixed: nothing is stored per sample.
+
+use crate::attitude::to_euler_rad;
+use crate::config::ModelConfig;
+use crate::earth::{meridian_radius_m, transverse_radius_m};
+use crate::imu_error::ImuErrors;
+use crate::init_error::initial_ins_state;
+use crate::mechanization::{ImuSample, NavState};
+use crate::rng::{Streams, StreamsState};
+use crate::truth::Truth;
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// INS − truth.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct NavErrors {
+    /// Position error north, east, down (m).
+    pub pos_ned_m: Vector3<f64>,
+    /// Velocity error north, east, down (m/s).
+    pub vel_ned_mps: Vector3<f64>,
+    /// Roll, pitch, yaw of the error rotation q_ins ⊗ q_truth⁻¹ (rad).
+    pub att_rpy_rad: Vector3<f64>,
+}
+
+impl NavErrors {
+    /// Horizontal position error magnitude (m).
+    pub fn horizontal_m(&self) -> f64 {
+        self.pos_ned_m.x.hypot(self.pos_ned_m.y)
+    }
+
+    /// The error of `ins` with respect to `truth`.
+    pub fn between(ins: &NavState, truth: &NavState) -> Self {
+        let s = truth.lat_rad.sin();
+        let h = truth.height_m;
+        let pos_ned_m = Vector3::new(
+            (ins.lat_rad - truth.lat_rad) * (meridian_radius_m(s) + h),
+            (ins.lon_rad - truth.lon_rad) * (transverse_radius_m(s) + h) * truth.lat_rad.cos(),
+            -(ins.height_m - truth.height_m),
+        );
+        Self {
+            pos_ned_m,
+            vel_ned_mps: ins.vel_ned_mps - truth.vel_ned_mps,
+            att_rpy_rad: to_euler_rad(&(ins.q_nb * truth.q_nb.inverse())),
+        }
+    }
+}
+
+/// A run's complete dynamic state, for saving and restoring (FMU state, checkpoints).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunState {
+    pub truth: Truth,
+    pub ins: NavState,
+    pub imu: ImuErrors,
+    pub streams: StreamsState,
+    pub samples_done: u64,
+}
+
+/// One run.
+#[derive(Debug, Clone)]
+pub struct Run {
+    cfg: Arc<ModelConfig>,
+    truth: Truth,
+    ins: NavState,
+    imu: ImuErrors,
+    streams: Streams,
+    samples_done: u64,
+}
+
+impl Run {
+    /// Run `run_index` of the campaign keyed by `cfg.seed`: draws the random constants and
+    /// the initial errors.
+    pub fn new(cfg: Arc<ModelConfig>, run_index: u64) -> Self {
+        let mut streams = Streams::new(cfg.seed, run_index);
+        let truth = Truth::new(&cfg);
+        let imu = ImuErrors::new(&cfg, &mut streams);
+        let ins = initial_ins_state(truth.state(), &cfg, &mut streams);
+        Self {
+            cfg,
+            truth,
+            ins,
+            imu,
+            streams,
+            samples_done: 0,
+        }
+    }
+
+    pub fn config(&self) -> &ModelConfig {
+        &self.cfg
+    }
+
+    /// Advances truth and INS by one IMU sample.
+    #[inline]
+    pub fn step(&mut self) {
+        let dt = self.cfg.dt_s;
+        let perfect = self.truth.advance(dt);
+        let seen = self.imu.corrupt(&perfect, &self.cfg, &mut self.streams);
+        self.ins.step(&seen, dt, &self.cfg.terms, self.cfg.defect);
+        self.samples_done += 1;
+    }
+
+    /// Advances by `n` samples.
+    pub fn step_n(&mut self, n: u64) {
+        for _ in 0..n {
+            self.step();
+        }
+    }
+
+    /// IMU samples done so far.
+    pub fn samples_done(&self) -> u64 {
+        self.samples_done
+    }
+
+    /// Time since the start (s), exact multiple of the IMU period.
+    pub fn time_s(&self) -> f64 {
+        self.samples_done as f64 * self.cfg.dt_s
+    }
+
+    pub fn errors(&self) -> NavErrors {
+        NavErrors::between(&self.ins, self.truth.state())
+    }
+
+    pub fn ins(&self) -> &NavState {
+        &self.ins
+    }
+
+    pub fn truth(&self) -> &Truth {
+        &self.truth
+    }
+
+    pub fn imu_errors(&self) -> &ImuErrors {
+        &self.imu
+    }
+
+    /// GNSS re-initialisation: the INS restarts from truth plus fresh Table 1 errors; the
+    /// sensor errors carry on (GNSS does not calibrate them in the study's scheme).
+    pub fn reinitialise(&mut self) {
+        self.ins = initial_ins_state(self.truth.state(), &self.cfg, &mut self.streams);
+    }
+
+    /// Sets the held true sample of an external truth; `false` for a built-in trajectory.
+    pub fn set_external_sample(&mut self, s: ImuSample) -> bool {
+        self.truth.set_external_sample(s)
+    }
+
+    pub fn save(&self) -> RunState {
+        RunState {
+            truth: self.truth,
+            ins: self.ins,
+            imu: self.imu,
+            streams: self.streams.state(),
+            samples_done: self.samples_done,
+        }
+    }
+
+    /// Restores a saved state; `None` if its stream state is malformed.
+    pub fn restore(cfg: Arc<ModelConfig>, s: &RunState) -> Option<Self> {
+        Some(Self {
+            cfg,
+            truth: s.truth,
+            ins: s.ins,
+            imu: s.imu,
+            streams: Streams::from_state(&s.streams)?,
+            samples_done: s.samples_done,
+        })
+    }
+}

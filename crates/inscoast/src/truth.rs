@@ -1,0 +1,191 @@
+//! The true trajectory and the perfect IMU samples that produce it.
+//!
+//! - Stationary (the study): the state is constant and exact, so it is not integrated.
+//! - Level coordinated turn: speed V, heading rate ω, roll atan(Vω/g), pitch 0. Its
+//!   reference position is integrated with RK4 from the analytic velocity; the perfect
+//!   samples come from the analytic kinematics at each interval's mid-point, and the truth
+//!   mechanization integrates them (so the integrator can be checked against the reference).
+//! The truth always uses the full Earth model ([`Terms::default`]); only the INS can be
+//! given a reduced one.
+//! - External: samples from outside (FMU inputs), held over the step; the truth mechanization
+//!   integrates them.
+
+use crate::attitude::from_euler_rad;
+use crate::config::{ModelConfig, Trajectory};
+use crate::earth::{Local, Terms};
+use crate::mechanization::{Defect, ImuSample, NavState, stationary_sample};
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Analytic level coordinated turn with an RK4-integrated reference position.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CoordinatedTurn {
+    pub speed_mps: f64,
+    pub rate_rps: f64,
+    pub heading0_rad: f64,
+    pub roll_rad: f64,
+    /// Reference latitude, longitude (rad) and height (m) at `time_s`.
+    pub lat_rad: f64,
+    pub lon_rad: f64,
+    pub height_m: f64,
+    pub time_s: f64,
+    pub terms: Terms,
+}
+
+impl CoordinatedTurn {
+    pub fn new(cfg: &ModelConfig, speed_mps: f64, rate_rps: f64, heading0_rad: f64) -> Self {
+        let terms = Terms::default();
+        let g = Local::new(cfg.lat0_rad, cfg.height0_m, &terms).gravity_ned_mps2.z;
+        Self {
+            speed_mps,
+            rate_rps,
+            heading0_rad,
+            roll_rad: (speed_mps * rate_rps / g).atan(),
+            lat_rad: cfg.lat0_rad,
+            lon_rad: cfg.lon0_rad,
+            height_m: cfg.height0_m,
+            time_s: 0.0,
+            terms,
+        }
+    }
+
+    fn heading(&self, t_s: f64) -> f64 {
+        self.heading0_rad + self.rate_rps * t_s
+    }
+
+    pub fn velocity_ned_mps(&self, t_s: f64) -> Vector3<f64> {
+        let (s, c) = self.heading(t_s).sin_cos();
+        Vector3::new(self.speed_mps * c, self.speed_mps * s, 0.0)
+    }
+
+    pub fn attitude(&self, t_s: f64) -> UnitQuaternion<f64> {
+        from_euler_rad(self.roll_rad, 0.0, self.heading(t_s))
+    }
+
+    /// The reference state at `time_s`.
+    pub fn state(&self) -> NavState {
+        NavState {
+            lat_rad: self.lat_rad,
+            lon_rad: self.lon_rad,
+            height_m: self.height_m,
+            vel_ned_mps: self.velocity_ned_mps(self.time_s),
+            q_nb: self.attitude(self.time_s),
+        }
+    }
+
+    fn position_rate(&self, lat: f64, t: f64) -> (f64, f64) {
+        let here = Local::new(lat, self.height_m, &self.terms);
+        let (dlat, dlon, _) = here.position_rates(&self.velocity_ned_mps(t));
+        (dlat, dlon)
+    }
+
+    /// RK4 of latitude/longitude from (lat, lon) at t over h.
+    fn rk4(&self, lat: f64, lon: f64, t: f64, h: f64) -> (f64, f64) {
+        let k1 = self.position_rate(lat, t);
+        let k2 = self.position_rate(lat + 0.5 * h * k1.0, t + 0.5 * h);
+        let k3 = self.position_rate(lat + 0.5 * h * k2.0, t + 0.5 * h);
+        let k4 = self.position_rate(lat + h * k3.0, t + h);
+        (
+            lat + h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0),
+            lon + h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1),
+        )
+    }
+
+    /// The perfect sample for [time_s, time_s + dt], then advances the reference by dt.
+    pub fn next_sample(&mut self, dt_s: f64) -> ImuSample {
+        let t_mid = self.time_s + 0.5 * dt_s;
+        let (lat_mid, _) = self.rk4(self.lat_rad, self.lon_rad, self.time_s, 0.5 * dt_s);
+        let here = Local::new(lat_mid, self.height_m, &self.terms);
+        let v = self.velocity_ned_mps(t_mid);
+        let (s, c) = self.heading(t_mid).sin_cos();
+        let v_dot = Vector3::new(-s, c, 0.0) * (self.speed_mps * self.rate_rps);
+        let w_ie = here.earth_rate_ned_rps;
+        let w_en = if self.terms.transport_rate { here.transport_rate(&v) } else { Vector3::zeros() };
+        let cor = if self.terms.coriolis { 2.0 * w_ie } else { Vector3::zeros() };
+        let f_n = v_dot + (cor + w_en).cross(&v) - here.gravity_ned_mps2;
+        let q = self.attitude(t_mid);
+        let (sr, cr) = self.roll_rad.sin_cos();
+        let w_nb_b = Vector3::new(0.0, self.rate_rps * sr, self.rate_rps * cr);
+        let sample = ImuSample {
+            f_b_mps2: q.inverse_transform_vector(&f_n),
+            w_ib_b_rps: w_nb_b + q.inverse_transform_vector(&(w_ie + w_en)),
+        };
+        let (lat, lon) = self.rk4(self.lat_rad, self.lon_rad, self.time_s, dt_s);
+        self.lat_rad = lat;
+        self.lon_rad = lon;
+        self.time_s += dt_s;
+        sample
+    }
+}
+
+/// Where the true samples come from.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Truth {
+    /// Constant exact state and its constant perfect sample.
+    Stationary { state: NavState, sample: ImuSample },
+    /// Coordinated turn: generator plus the truth mechanization of its samples.
+    Turn { turn: CoordinatedTurn, state: NavState },
+    /// Held external sample plus the truth mechanization.
+    External { state: NavState, sample: ImuSample },
+}
+
+impl Truth {
+    pub fn new(cfg: &ModelConfig) -> Self {
+        let level = NavState {
+            lat_rad: cfg.lat0_rad,
+            lon_rad: cfg.lon0_rad,
+            height_m: cfg.height0_m,
+            vel_ned_mps: Vector3::zeros(),
+            q_nb: UnitQuaternion::identity(),
+        };
+        match cfg.trajectory {
+            Trajectory::Stationary => Truth::Stationary {
+                state: level,
+                sample: stationary_sample(cfg.lat0_rad, cfg.height0_m, &level.q_nb, &Terms::default()),
+            },
+            Trajectory::CoordinatedTurn { speed_mps, rate_rps, heading0_rad } => {
+                let turn = CoordinatedTurn::new(cfg, speed_mps, rate_rps, heading0_rad);
+                Truth::Turn { turn, state: turn.state() }
+            }
+            Trajectory::External => Truth::External {
+                state: level,
+                sample: stationary_sample(cfg.lat0_rad, cfg.height0_m, &level.q_nb, &Terms::default()),
+            },
+        }
+    }
+
+    /// The true state now.
+    pub fn state(&self) -> &NavState {
+        match self {
+            Truth::Stationary { state, .. } | Truth::Turn { state, .. } | Truth::External { state, .. } => state,
+        }
+    }
+
+    /// Produces the perfect sample of the next interval and advances the truth over it.
+    #[inline]
+    pub fn advance(&mut self, dt_s: f64) -> ImuSample {
+        let terms = &Terms::default();
+        match self {
+            Truth::Stationary { sample, .. } => *sample,
+            Truth::Turn { turn, state } => {
+                let s = turn.next_sample(dt_s);
+                state.step(&s, dt_s, terms, Defect::None);
+                s
+            }
+            Truth::External { state, sample } => {
+                state.step(sample, dt_s, terms, Defect::None);
+                *sample
+            }
+        }
+    }
+
+    /// Sets the held external sample (no effect on built-in trajectories).
+    pub fn set_external_sample(&mut self, s: ImuSample) -> bool {
+        if let Truth::External { sample, .. } = self {
+            *sample = s;
+            true
+        } else {
+            false
+        }
+    }
+}

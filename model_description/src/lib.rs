@@ -1,0 +1,528 @@
+//! The one variable table of inscoast.
+//!
+//! Every parameter, input and output of the model is described here exactly once: name,
+//! value reference, type, causality, variability, start value, unit, range and description.
+//! From this table come the typed [`Parameters`], [`Inputs`] and [`Outputs`] structs that the
+//! model library consumes and produces, the FMU's get/set dispatch, `modelDescription.xml`
+//! ([`xml`]) and the README's variable table ([`markdown`]). The crate knows no physics: it
+//! only says what a variable is and which values it accepts.
+
+pub mod markdown;
+pub mod xml;
+
+pub use markdown::variable_table_markdown;
+pub use xml::{guid, model_description_xml};
+
+use std::fmt;
+
+/// FMI 2.0 base type of a variable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    Real,
+    Integer,
+    Boolean,
+}
+
+/// FMI 2.0 causality.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Causality {
+    Parameter,
+    Input,
+    Output,
+}
+
+/// FMI 2.0 variability.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Variability {
+    Fixed,
+    Tunable,
+    Discrete,
+    Continuous,
+}
+
+/// A typed value of the table.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Value {
+    Real(f64),
+    Integer(i32),
+    Boolean(bool),
+}
+
+impl fmt::Display for Value {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Value::Real(x) => write!(f, "{x}"),
+            Value::Integer(i) => write!(f, "{i}"),
+            Value::Boolean(b) => write!(f, "{b}"),
+        }
+    }
+}
+
+/// Lower or upper bound of a variable's accepted range.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Bound {
+    None,
+    /// The bound itself is accepted (`>=` / `<=`).
+    Inclusive(f64),
+    /// The bound itself is rejected (`>` / `<`); the XML shows it as min/max all the same.
+    Exclusive(f64),
+}
+
+impl Bound {
+    /// The number written to the XML `min`/`max` attribute, if any.
+    pub fn value(&self) -> Option<f64> {
+        match *self {
+            Bound::None => None,
+            Bound::Inclusive(v) | Bound::Exclusive(v) => Some(v),
+        }
+    }
+}
+
+/// One row of the table.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Variable {
+    pub name: &'static str,
+    pub value_reference: u32,
+    pub kind: Kind,
+    pub causality: Causality,
+    pub variability: Variability,
+    /// Start value: the study's default for parameters, the held value for inputs, `None`
+    /// for outputs (FMI: initial = calculated, so no start).
+    pub start: Option<Value>,
+    /// Unit name as declared in UnitDefinitions, or "" for none.
+    pub unit: &'static str,
+    pub min: Bound,
+    pub max: Bound,
+    /// `true` only where +∞ has a meaning (Gauss–Markov τ = ∞ is a random walk); the FMU
+    /// rejects non-finite values whatever this says.
+    pub allows_infinity: bool,
+    pub description: &'static str,
+}
+
+/// Why a value was refused: names the variable, the value and the rule.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValueError {
+    pub variable: String,
+    pub value: String,
+    pub rule: String,
+}
+
+impl fmt::Display for ValueError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} = {} rejected: {}",
+            self.variable, self.value, self.rule
+        )
+    }
+}
+
+impl std::error::Error for ValueError {}
+
+impl Variable {
+    /// Checks `value` against this variable's type and range.
+    pub fn check(&self, value: Value) -> Result<(), ValueError> {
+        let err = |rule: String| ValueError {
+            variable: self.name.to_string(),
+            value: value.to_string(),
+            rule,
+        };
+        let x = match (self.kind, value) {
+            (Kind::Real, Value::Real(x)) => x,
+            (Kind::Integer, Value::Integer(i)) => f64::from(i),
+            (Kind::Boolean, Value::Boolean(_)) => return Ok(()),
+            (k, _) => return Err(err(format!("must be of type {k:?}"))),
+        };
+        if x.is_nan() {
+            return Err(err("must be a number, not NaN".into()));
+        }
+        if x.is_infinite() && !(self.allows_infinity && x > 0.0) {
+            return Err(err("must be finite".into()));
+        }
+        match self.min {
+            Bound::Inclusive(m) if x < m => return Err(err(format!("must be >= {m}"))),
+            Bound::Exclusive(m) if x <= m => return Err(err(format!("must be > {m}"))),
+            _ => {}
+        }
+        match self.max {
+            Bound::Inclusive(m) if x > m && !(x.is_infinite() && self.allows_infinity) => {
+                return Err(err(format!("must be <= {m}")));
+            }
+            Bound::Exclusive(m) if x >= m => return Err(err(format!("must be < {m}"))),
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
+/// Looks a variable up by name.
+pub fn by_name(name: &str) -> Option<&'static Variable> {
+    VARIABLES.iter().find(|v| v.name == name)
+}
+
+/// Looks a variable up by value reference.
+pub fn by_vr(kind: Kind, vr: u32) -> Option<&'static Variable> {
+    VARIABLES
+        .iter()
+        .find(|v| v.kind == kind && v.value_reference == vr)
+}
+
+/// Parses a textual value (CLI `--set name=value`) into the variable's type.
+pub fn parse_value(var: &Variable, text: &str) -> Result<Value, ValueError> {
+    let err = |rule: &str| ValueError {
+        variable: var.name.to_string(),
+        value: text.to_string(),
+        rule: rule.to_string(),
+    };
+    match var.kind {
+        Kind::Real => text
+            .trim()
+            .parse::<f64>()
+            .map(Value::Real)
+            .map_err(|_| err("must be a real number")),
+        Kind::Integer => text
+            .trim()
+            .parse::<i32>()
+            .map(Value::Integer)
+            .map_err(|_| err("must be a 32-bit integer")),
+        Kind::Boolean => match text.trim() {
+            "true" | "1" => Ok(Value::Boolean(true)),
+            "false" | "0" => Ok(Value::Boolean(false)),
+            _ => Err(err("must be true/false or 1/0")),
+        },
+    }
+}
+
+/// SI decomposition of a unit for UnitDefinitions' BaseUnit: exponents of m, s, rad and
+/// the factor that converts a value in the unit to SI.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BaseUnit {
+    pub m: i32,
+    pub s: i32,
+    pub rad: i32,
+    pub factor: f64,
+}
+
+const fn base(m: i32, s: i32, rad: i32, factor: f64) -> Option<BaseUnit> {
+    Some(BaseUnit { m, s, rad, factor })
+}
+
+const DEG: f64 = std::f64::consts::PI / 180.0;
+
+/// Every unit the table uses. Noise densities (per √s) have a half-integer time exponent
+/// that BaseUnit cannot express, so they are declared without one.
+pub const UNITS: &[(&str, Option<BaseUnit>)] = &[
+    ("m", base(1, 0, 0, 1.0)),
+    ("m/s", base(1, -1, 0, 1.0)),
+    ("m/s2", base(1, -2, 0, 1.0)),
+    ("s", base(0, 1, 0, 1.0)),
+    ("Hz", base(0, -1, 0, 1.0)),
+    ("deg", base(0, 0, 1, DEG)),
+    ("deg/s", base(0, -1, 1, DEG)),
+    ("deg/s/rts", None),
+    ("g", base(1, -2, 0, 9.80665)),
+    ("g/rts", None),
+    ("ppm", base(0, 0, 0, 1e-6)),
+    ("mrad", base(0, 0, 1, 1e-3)),
+];
+
+macro_rules! table {
+    (
+        parameters { $( $pn:ident : $pk:ident = $ps:expr, vr $pvr:literal, $pvar:ident,
+                        unit $pu:literal, min $pmin:expr, max $pmax:expr, inf $pinf:literal,
+                        $pd:literal; )* }
+        inputs { $( $in_:ident : $ik:ident = $is:expr, vr $ivr:literal, $ivar:ident,
+                    unit $iu:literal, $id:literal; )* }
+        outputs { $( $on:ident : $ok:ident, vr $ovr:literal, $ovar:ident,
+                     unit $ou:literal, $od:literal; )* }
+    ) => {
+        /// Every variable, in the order of ModelVariables (1-based index = position + 1).
+        pub static VARIABLES: &[Variable] = &[
+            $( Variable { name: stringify!($pn), value_reference: $pvr, kind: Kind::$pk,
+                causality: Causality::Parameter, variability: Variability::$pvar,
+                start: Some(Value::$pk($ps)), unit: $pu, min: $pmin, max: $pmax,
+                allows_infinity: $pinf, description: $pd }, )*
+            $( Variable { name: stringify!($in_), value_reference: $ivr, kind: Kind::$ik,
+                causality: Causality::Input, variability: Variability::$ivar,
+                start: Some(Value::$ik($is)), unit: $iu, min: Bound::None, max: Bound::None,
+                allows_infinity: false, description: $id }, )*
+            $( Variable { name: stringify!($on), value_reference: $ovr, kind: Kind::$ok,
+                causality: Causality::Output, variability: Variability::$ovar,
+                start: None, unit: $ou, min: Bound::None, max: Bound::None,
+                allows_infinity: false, description: $od }, )*
+        ];
+
+        /// The model's parameters, one field per parameter row of the table, in its units.
+        #[derive(Debug, Clone, PartialEq)]
+        pub struct Parameters { $( #[doc = $pd] pub $pn: kind_ty!($pk), )* }
+
+        impl Default for Parameters {
+            /// The table's start values: the study's defaults.
+            fn default() -> Self { Self { $( $pn: $ps, )* } }
+        }
+
+        impl Parameters {
+            /// Sets a parameter by name after checking it against the table.
+            pub fn set(&mut self, name: &str, value: Value) -> Result<(), ValueError> {
+                match name {
+                    $( stringify!($pn) => {
+                        let var = by_name(name).expect("table row");
+                        var.check(value)?;
+                        if let Value::$pk(v) = value { self.$pn = v; }
+                        Ok(())
+                    } )*
+                    _ => Err(ValueError { variable: name.to_string(), value: value.to_string(),
+                        rule: "no parameter of that name".into() }),
+                }
+            }
+
+            /// Reads a parameter by name.
+            pub fn get(&self, name: &str) -> Option<Value> {
+                match name { $( stringify!($pn) => Some(Value::$pk(self.$pn)), )* _ => None }
+            }
+
+            /// Checks every field against the table (a struct built in code bypasses `set`).
+            pub fn validate(&self) -> Result<(), ValueError> {
+                $( by_name(stringify!($pn)).expect("table row").check(Value::$pk(self.$pn))?; )*
+                Ok(())
+            }
+        }
+
+        /// The model's inputs, held over each communication step.
+        #[derive(Debug, Clone, PartialEq)]
+        pub struct Inputs { $( #[doc = $id] pub $in_: kind_ty!($ik), )* }
+
+        impl Default for Inputs {
+            fn default() -> Self { Self { $( $in_: $is, )* } }
+        }
+
+        impl Inputs {
+            /// Sets an input by name after checking it against the table.
+            pub fn set(&mut self, name: &str, value: Value) -> Result<(), ValueError> {
+                match name {
+                    $( stringify!($in_) => {
+                        let var = by_name(name).expect("table row");
+                        var.check(value)?;
+                        if let Value::$ik(v) = value { self.$in_ = v; }
+                        Ok(())
+                    } )*
+                    _ => Err(ValueError { variable: name.to_string(), value: value.to_string(),
+                        rule: "no input of that name".into() }),
+                }
+            }
+
+            /// Reads an input by name.
+            pub fn get(&self, name: &str) -> Option<Value> {
+                match name { $( stringify!($in_) => Some(Value::$ik(self.$in_)), )* _ => None }
+            }
+        }
+
+        /// The model's outputs, in the table's units.
+        #[derive(Debug, Clone, PartialEq, Default)]
+        pub struct Outputs { $( #[doc = $od] pub $on: kind_ty!($ok), )* }
+
+        impl Outputs {
+            /// Reads an output by name.
+            pub fn get(&self, name: &str) -> Option<Value> {
+                match name { $( stringify!($on) => Some(Value::$ok(self.$on)), )* _ => None }
+            }
+        }
+    };
+}
+
+macro_rules! kind_ty {
+    (Real) => {
+        f64
+    };
+    (Integer) => {
+        i32
+    };
+    (Boolean) => {
+        bool
+    };
+}
+
+use Bound::{Exclusive as Ex, Inclusive as In, None as Free};
+
+table! {
+    parameters {
+        seed: Integer = 1, vr 1, Fixed, unit "", min In(0.0), max Free, inf false,
+            "Random seed; a run's numbers are keyed by (seed, run_index, source).";
+        run_index: Integer = 0, vr 2, Fixed, unit "", min In(0.0), max Free, inf false,
+            "Monte Carlo run index: run i of a CLI campaign with the same seed.";
+        imu_rate_hz: Real = 100.0, vr 3, Fixed, unit "Hz", min Ex(0.0), max In(1.0e5), inf false,
+            "IMU sampling rate (Hz); the study leaves it unstated, 100 Hz assumed.";
+        latitude_deg: Real = 48.081_333_333_333_33, vr 4, Fixed, unit "deg", min In(-90.0), max In(90.0), inf false,
+            "True initial geodetic latitude (deg); default DLR Oberpfaffenhofen 48°04.88' N.";
+        longitude_deg: Real = 11.283, vr 5, Fixed, unit "deg", min In(-180.0), max In(360.0), inf false,
+            "True initial longitude (deg); default 11°16.98' E.";
+        height_m: Real = 1000.0, vr 6, Fixed, unit "m", min In(-1000.0), max In(100_000.0), inf false,
+            "True initial height above the WGS-84 ellipsoid (m).";
+        init_pos_sigma_m: Real = 0.5, vr 10, Fixed, unit "m", min In(0.0), max Free, inf false,
+            "Initial position error 1σ per axis N/E/D (m), Table 1.";
+        init_vel_sigma_h_mps: Real = 0.004, vr 11, Fixed, unit "m/s", min In(0.0), max Free, inf false,
+            "Initial horizontal velocity error 1σ per axis (m/s), Table 1.";
+        init_vel_sigma_v_mps: Real = 0.01, vr 12, Fixed, unit "m/s", min In(0.0), max Free, inf false,
+            "Initial vertical velocity error 1σ (m/s), Table 1.";
+        init_roll_sigma_deg: Real = 0.1, vr 13, Fixed, unit "deg", min In(0.0), max In(10.0), inf false,
+            "Initial roll error 1σ (deg); Table 1 'horizontally' read as roll.";
+        init_pitch_sigma_deg: Real = 0.15, vr 14, Fixed, unit "deg", min In(0.0), max In(10.0), inf false,
+            "Initial pitch error 1σ (deg); Table 1 'vertically' read as pitch (see README).";
+        init_yaw_sigma_deg: Real = 0.15, vr 15, Fixed, unit "deg", min In(0.0), max In(10.0), inf false,
+            "Initial yaw error 1σ (deg); Table 1 'vertically' (see README).";
+        gyro_gm_tau_s: Real = 3.0, vr 20, Fixed, unit "s", min Ex(0.0), max Free, inf true,
+            "Gyro Gauss–Markov correlation time τ (s); +inf in the library means a random walk.";
+        gyro_gm_drive_dps: Real = 0.05, vr 21, Fixed, unit "deg/s/rts", min In(0.0), max Free, inf false,
+            "Gyro Gauss–Markov driving noise, Table 2: density in °/s/√s (default convention) or steady-state σ in °/s.";
+        gyro_white_dps: Real = 0.05, vr 22, Fixed, unit "deg/s", min In(0.0), max Free, inf false,
+            "Gyro white sampling noise, Table 2: σ per sample at the IMU rate (default) or density.";
+        accel_gm_tau_s: Real = 0.4, vr 23, Fixed, unit "s", min Ex(0.0), max Free, inf true,
+            "Accelerometer Gauss–Markov correlation time τ (s).";
+        accel_gm_drive_g: Real = 0.001, vr 24, Fixed, unit "g/rts", min In(0.0), max Free, inf false,
+            "Accelerometer Gauss–Markov driving noise, Table 2: density in g/√s (default) or steady-state σ in g.";
+        accel_white_g: Real = 0.001, vr 25, Fixed, unit "g", min In(0.0), max Free, inf false,
+            "Accelerometer white sampling noise, Table 2: σ per sample at the IMU rate (default) or density.";
+        gm_convention: Integer = 0, vr 26, Fixed, unit "", min In(0.0), max In(1.0), inf false,
+            "Gauss–Markov parameterisation: 0 = driving-noise density (study, default), 1 = steady-state σ.";
+        white_convention: Integer = 0, vr 27, Fixed, unit "", min In(0.0), max In(1.0), inf false,
+            "White-noise parameterisation: 0 = σ per sample at the IMU rate (default), 1 = density per √s.";
+        gm_start_steady: Boolean = false, vr 28, Fixed, unit "", min Free, max Free, inf false,
+            "Gauss–Markov bias starts from its steady-state distribution (true) or from zero (false, default).";
+        gyro_bias_x_dps: Real = 0.0, vr 30, Fixed, unit "deg/s", min Free, max Free, inf false,
+            "Deterministic constant gyro bias, body x (°/s).";
+        gyro_bias_y_dps: Real = 0.0, vr 31, Fixed, unit "deg/s", min Free, max Free, inf false,
+            "Deterministic constant gyro bias, body y (°/s).";
+        gyro_bias_z_dps: Real = 0.0, vr 32, Fixed, unit "deg/s", min Free, max Free, inf false,
+            "Deterministic constant gyro bias, body z (°/s).";
+        accel_bias_x_g: Real = 0.0, vr 33, Fixed, unit "g", min Free, max Free, inf false,
+            "Deterministic constant accelerometer bias, body x (g).";
+        accel_bias_y_g: Real = 0.0, vr 34, Fixed, unit "g", min Free, max Free, inf false,
+            "Deterministic constant accelerometer bias, body y (g).";
+        accel_bias_z_g: Real = 0.0, vr 35, Fixed, unit "g", min Free, max Free, inf false,
+            "Deterministic constant accelerometer bias, body z (g).";
+        gyro_turnon_sigma_dps: Real = 0.0, vr 40, Fixed, unit "deg/s", min In(0.0), max Free, inf false,
+            "Random turn-on gyro bias 1σ per axis (°/s), constant over a run.";
+        accel_turnon_sigma_g: Real = 0.0, vr 41, Fixed, unit "g", min In(0.0), max Free, inf false,
+            "Random turn-on accelerometer bias 1σ per axis (g), constant over a run.";
+        gyro_scale_sigma_ppm: Real = 0.0, vr 42, Fixed, unit "ppm", min In(0.0), max In(1.0e5), inf false,
+            "Gyro scale-factor error 1σ per axis (ppm).";
+        accel_scale_sigma_ppm: Real = 0.0, vr 43, Fixed, unit "ppm", min In(0.0), max In(1.0e5), inf false,
+            "Accelerometer scale-factor error 1σ per axis (ppm).";
+        gyro_misalign_sigma_mrad: Real = 0.0, vr 44, Fixed, unit "mrad", min In(0.0), max In(100.0), inf false,
+            "Gyro axis misalignment 1σ per off-diagonal element (mrad).";
+        accel_misalign_sigma_mrad: Real = 0.0, vr 45, Fixed, unit "mrad", min In(0.0), max In(100.0), inf false,
+            "Accelerometer axis misalignment 1σ per off-diagonal element (mrad).";
+        gyro_rrw_dps_per_rts: Real = 0.0, vr 46, Fixed, unit "deg/s/rts", min In(0.0), max Free, inf false,
+            "Gyro rate random walk density K (°/s/√s): the bias is a Wiener process.";
+        accel_rrw_g_per_rts: Real = 0.0, vr 47, Fixed, unit "g/rts", min In(0.0), max Free, inf false,
+            "Accelerometer bias random walk density (g/√s).";
+        hal_m: Real = 15.3, vr 50, Tunable, unit "m", min Ex(0.0), max Free, inf false,
+            "Horizontal alert limit (m): 15.3 CAT III (study), 17.3 CAT II, 40 CAT I.";
+        val_m: Real = 5.3, vr 51, Tunable, unit "m", min Ex(0.0), max Free, inf false,
+            "Vertical alert limit (m): 5.3 CAT II/III, 10 CAT I.";
+        truth_from_inputs: Boolean = false, vr 60, Fixed, unit "", min Free, max Free, inf false,
+            "Take the true body specific force and angular rate from the truth_* inputs.";
+        truth_trajectory: Integer = 0, vr 61, Fixed, unit "", min In(0.0), max In(1.0), inf false,
+            "Built-in truth when not from inputs: 0 = stationary (study), 1 = level coordinated turn.";
+        turn_speed_mps: Real = 60.0, vr 62, Fixed, unit "m/s", min In(0.0), max In(400.0), inf false,
+            "Coordinated turn: constant ground speed (m/s).";
+        turn_rate_dps: Real = 3.0, vr 63, Fixed, unit "deg/s", min In(-30.0), max In(30.0), inf false,
+            "Coordinated turn: heading rate (°/s), positive to the right; 3 °/s is a standard-rate turn.";
+        turn_heading_deg: Real = 0.0, vr 64, Fixed, unit "deg", min In(-360.0), max In(360.0), inf false,
+            "Coordinated turn: initial true heading (deg).";
+    }
+    inputs {
+        gnss_available: Boolean = false, vr 100, Discrete, unit "",
+            "GNSS available: while true the INS is re-initialised from truth plus fresh Table 1 errors at each communication point; coasting starts when it turns false.";
+        truth_fx_mps2: Real = 0.0, vr 101, Continuous, unit "m/s2",
+            "True body specific force x (m/s²), used when truth_from_inputs.";
+        truth_fy_mps2: Real = 0.0, vr 102, Continuous, unit "m/s2",
+            "True body specific force y (m/s²), used when truth_from_inputs.";
+        truth_fz_mps2: Real = -9.80665, vr 103, Continuous, unit "m/s2",
+            "True body specific force z (m/s²), used when truth_from_inputs; −g holds a level body nearly still.";
+        truth_wx_dps: Real = 0.0, vr 104, Continuous, unit "deg/s",
+            "True body angular rate x w.r.t. inertial space (°/s), used when truth_from_inputs.";
+        truth_wy_dps: Real = 0.0, vr 105, Continuous, unit "deg/s",
+            "True body angular rate y (°/s), used when truth_from_inputs.";
+        truth_wz_dps: Real = 0.0, vr 106, Continuous, unit "deg/s",
+            "True body angular rate z (°/s), used when truth_from_inputs.";
+    }
+    outputs {
+        pos_err_n_m: Real, vr 200, Continuous, unit "m", "INS − truth position error, north (m).";
+        pos_err_e_m: Real, vr 201, Continuous, unit "m", "INS − truth position error, east (m).";
+        pos_err_d_m: Real, vr 202, Continuous, unit "m", "INS − truth position error, down (m).";
+        pos_err_h_m: Real, vr 203, Continuous, unit "m", "Horizontal position error magnitude (m).";
+        vel_err_n_mps: Real, vr 204, Continuous, unit "m/s", "Velocity error, north (m/s).";
+        vel_err_e_mps: Real, vr 205, Continuous, unit "m/s", "Velocity error, east (m/s).";
+        vel_err_d_mps: Real, vr 206, Continuous, unit "m/s", "Velocity error, down (m/s).";
+        att_err_roll_deg: Real, vr 207, Continuous, unit "deg", "Roll of the error rotation q_ins·q_truth⁻¹ (deg).";
+        att_err_pitch_deg: Real, vr 208, Continuous, unit "deg", "Pitch of the error rotation (deg).";
+        att_err_yaw_deg: Real, vr 209, Continuous, unit "deg", "Yaw of the error rotation (deg).";
+        coast_time_s: Real, vr 210, Continuous, unit "s", "Time since GNSS was lost (s).";
+        sigma_h_m: Real, vr 211, Continuous, unit "m", "Covariance companion: predicted horizontal RMS error sqrt(σN²+σE²) (m).";
+        sigma_v_m: Real, vr 212, Continuous, unit "m", "Covariance companion: predicted vertical 1σ (m).";
+        p_hal_exceeded: Real, vr 213, Continuous, unit "", "Covariance companion: probability that the horizontal error exceeds hal_m now.";
+        ins_latitude_deg: Real, vr 214, Continuous, unit "deg", "INS latitude (deg).";
+        ins_longitude_deg: Real, vr 215, Continuous, unit "deg", "INS longitude (deg).";
+        ins_height_m: Real, vr 216, Continuous, unit "m", "INS height (m).";
+        hal_exceeded: Boolean, vr 220, Discrete, unit "", "Horizontal error has exceeded hal_m since coasting began (latched).";
+        val_exceeded: Boolean, vr 221, Discrete, unit "", "Vertical error has exceeded val_m since coasting began (latched).";
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::HashSet;
+
+    #[test]
+    fn names_and_value_references_are_unique() {
+        let names: HashSet<_> = VARIABLES.iter().map(|v| v.name).collect();
+        assert_eq!(names.len(), VARIABLES.len());
+        let vrs: HashSet<_> = VARIABLES
+            .iter()
+            .map(|v| (v.kind as u8, v.value_reference))
+            .collect();
+        assert_eq!(vrs.len(), VARIABLES.len());
+    }
+
+    #[test]
+    fn start_values_pass_their_own_range() {
+        for v in VARIABLES {
+            if let Some(s) = v.start {
+                v.check(s).unwrap_or_else(|e| panic!("{e}"));
+            }
+        }
+        Parameters::default().validate().unwrap();
+    }
+
+    #[test]
+    fn every_unit_is_declared() {
+        for v in VARIABLES {
+            assert!(
+                v.unit.is_empty() || UNITS.iter().any(|u| u.0 == v.unit),
+                "{} uses undeclared unit {}",
+                v.name,
+                v.unit
+            );
+        }
+    }
+
+    #[test]
+    fn bad_values_are_named() {
+        let mut p = Parameters::default();
+        let e = p.set("gyro_gm_tau_s", Value::Real(0.0)).expect_err("tau 0");
+        assert_eq!(e.variable, "gyro_gm_tau_s");
+        assert!(e.rule.contains("> 0"), "{e}");
+        assert!(p.set("init_pos_sigma_m", Value::Real(-1.0)).is_err());
+        assert!(p.set("latitude_deg", Value::Real(91.0)).is_err());
+        assert!(p.set("imu_rate_hz", Value::Real(f64::NAN)).is_err());
+        assert!(p.set("accel_white_g", Value::Real(f64::INFINITY)).is_err());
+        assert!(p.set("no_such", Value::Real(1.0)).is_err());
+        p.set("gyro_gm_tau_s", Value::Real(f64::INFINITY)).unwrap();
+        assert!(p.gyro_gm_tau_s.is_infinite());
+        p.set("seed", Value::Integer(7)).unwrap();
+        assert_eq!(p.seed, 7);
+        assert!(p.set("seed", Value::Real(7.0)).is_err());
+    }
+}

@@ -1,0 +1,121 @@
+//! Renders the README's variable table (GitHub markdown) from the variable table.
+
+use std::fmt::Write as _;
+
+use crate::{Bound, Causality, Kind, VARIABLES, Variability, Variable};
+
+/// One markdown table row per variable, in table order:
+/// name | causality | type | unit | start | range | description.
+pub fn variable_table_markdown() -> String {
+    table_of(VARIABLES)
+}
+
+fn table_of(vars: &[Variable]) -> String {
+    let mut s = String::from(
+        "| name | causality | type | unit | start | range | description |\n\
+         |---|---|---|---|---|---|---|\n",
+    );
+    for v in vars {
+        let causality = match (v.causality, v.variability) {
+            (Causality::Parameter, Variability::Tunable) => "parameter (tunable)",
+            (Causality::Parameter, _) => "parameter",
+            (Causality::Input, _) => "input",
+            (Causality::Output, _) => "output",
+        };
+        let kind = match v.kind {
+            Kind::Real => "Real",
+            Kind::Integer => "Integer",
+            Kind::Boolean => "Boolean",
+        };
+        let start = v.start.map(|x| x.to_string()).unwrap_or_default();
+        let _ = writeln!(
+            s,
+            "| `{}` | {causality} | {kind} | {} | {} | {} | {} |",
+            escape(v.name),
+            escape(v.unit),
+            escape(&start),
+            range(v.min, v.max),
+            escape(v.description),
+        );
+    }
+    s
+}
+
+/// `> 0`, `≥ 0`, `≤ 1`, `[0, 10]`, `(0, 1e5]`, … or "" when unbounded.
+fn range(min: Bound, max: Bound) -> String {
+    match (min, max) {
+        (Bound::None, Bound::None) => String::new(),
+        (Bound::Inclusive(a), Bound::None) => format!("≥ {a}"),
+        (Bound::Exclusive(a), Bound::None) => format!("> {a}"),
+        (Bound::None, Bound::Inclusive(b)) => format!("≤ {b}"),
+        (Bound::None, Bound::Exclusive(b)) => format!("< {b}"),
+        (Bound::Inclusive(a), Bound::Inclusive(b)) => format!("[{a}, {b}]"),
+        (Bound::Inclusive(a), Bound::Exclusive(b)) => format!("[{a}, {b})"),
+        (Bound::Exclusive(a), Bound::Inclusive(b)) => format!("({a}, {b}]"),
+        (Bound::Exclusive(a), Bound::Exclusive(b)) => format!("({a}, {b})"),
+    }
+}
+
+/// Makes text safe inside a table cell: `|` escaped, line breaks folded to spaces.
+fn escape(text: &str) -> String {
+    text.replace('|', "\\|").replace(['\r', '\n'], " ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Value;
+
+    #[test]
+    fn one_row_per_variable() {
+        let md = variable_table_markdown();
+        let lines: Vec<_> = md.lines().collect();
+        assert_eq!(lines.len(), VARIABLES.len() + 2);
+        for (line, v) in lines[2..].iter().zip(VARIABLES) {
+            assert!(line.starts_with(&format!("| `{}` |", v.name)), "{line}");
+            // 7 cells: 8 unescaped pipes.
+            let pipes = line.replace("\\|", "").matches('|').count();
+            assert_eq!(pipes, 8, "{line}");
+        }
+    }
+
+    #[test]
+    fn ranges_read_naturally() {
+        use Bound::{Exclusive as Ex, Inclusive as In, None as Free};
+        assert_eq!(range(Free, Free), "");
+        assert_eq!(range(Ex(0.0), Free), "> 0");
+        assert_eq!(range(In(0.0), Free), "≥ 0");
+        assert_eq!(range(Free, In(1.0)), "≤ 1");
+        assert_eq!(range(In(0.0), In(10.0)), "[0, 10]");
+        assert_eq!(range(Ex(0.0), In(1.0e5)), "(0, 100000]");
+        assert_eq!(range(In(-1.5), Ex(2.0)), "[-1.5, 2)");
+        let md = variable_table_markdown();
+        let tau = md.lines().find(|l| l.contains("`gyro_gm_tau_s`")).unwrap();
+        assert!(tau.contains("| > 0 |"), "{tau}");
+        let lat = md.lines().find(|l| l.contains("`latitude_deg`")).unwrap();
+        assert!(lat.contains("| [-90, 90] |"), "{lat}");
+    }
+
+    #[test]
+    fn pipes_are_escaped() {
+        let v = Variable {
+            name: "x",
+            value_reference: 1,
+            kind: Kind::Real,
+            causality: Causality::Parameter,
+            variability: Variability::Tunable,
+            start: Some(Value::Real(1.5)),
+            unit: "m",
+            min: Bound::None,
+            max: Bound::None,
+            allows_infinity: false,
+            description: "a | b\nc",
+        };
+        let md = table_of(&[v]);
+        let row = md.lines().nth(2).unwrap();
+        assert_eq!(
+            row,
+            "| `x` | parameter (tunable) | Real | m | 1.5 |  | a \\| b c |"
+        );
+    }
+}
