@@ -10,6 +10,7 @@
 
 pub mod attitude;
 pub mod config;
+pub mod covariance;
 pub mod earth;
 pub mod imu_error;
 pub mod init_error;
@@ -17,6 +18,8 @@ pub mod mechanization;
 pub mod rng;
 pub mod run;
 pub mod source;
+pub mod stats;
+pub mod sim;
 pub mod truth;
 
 pub use config::{ModelConfig, Trajectory};
