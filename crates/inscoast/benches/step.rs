@@ -1,1 +1,39 @@
-fn main() {}
+//! Cost of one IMU sample of a full run: truth + INS mechanization + error sources.
+//! `cargo bench -p inscoast --bench step`; each iteration is one sample.
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use inscoast::{ModelConfig, Parameters, Run, SourceSet};
+use std::hint::black_box;
+use std::sync::Arc;
+
+fn bench(c: &mut Criterion) {
+    let mut g = c.benchmark_group("imu_sample");
+    g.throughput(Throughput::Elements(1));
+    let study = Parameters::default();
+    let turn = Parameters {
+        truth_trajectory: 1,
+        ..Default::default()
+    };
+    let cases = [
+        ("stationary/all_study_sources", &study, SourceSet::ALL),
+        ("stationary/no_sources", &study, SourceSet::NONE),
+        ("turn/all_study_sources", &turn, SourceSet::ALL),
+    ];
+    for (name, p, set) in cases {
+        let cfg = Arc::new(
+            ModelConfig::with_options(p, set, Default::default(), Default::default())
+                .expect("valid"),
+        );
+        let mut run = Run::new(cfg, 0);
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                run.step();
+                black_box(&run);
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

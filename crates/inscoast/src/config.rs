@@ -111,7 +111,11 @@ fn sensor(
     rrw: f64,
     defect: Defect,
 ) -> Result<SensorNoise, ConfigError> {
-    let k = if defect == Defect::DoubledSigma { 2.0 } else { 1.0 };
+    let k = if defect == Defect::DoubledSigma {
+        2.0
+    } else {
+        1.0
+    };
     let drive = drive * unit * k;
     let gm_density = match gm_convention {
         0 => drive,
@@ -128,7 +132,10 @@ fn sensor(
         (1.0, dt_s)
     } else {
         // τ/2 · (1 − e^(−2dt/τ)), with expm1 so small dt/τ loses no digits.
-        ((-dt_s / tau_s).exp(), -0.5 * tau_s * (-2.0 * dt_s / tau_s).exp_m1())
+        (
+            (-dt_s / tau_s).exp(),
+            -0.5 * tau_s * (-2.0 * dt_s / tau_s).exp_m1(),
+        )
     };
     let mut gm_step_sigma = gm_density * var_factor.sqrt();
     if defect == Defect::MissingSqrtDt {
@@ -192,7 +199,11 @@ impl ModelConfig {
             ));
         }
         let dps = 1f64.to_radians();
-        let k = if defect == Defect::DoubledSigma { 2.0 } else { 1.0 };
+        let k = if defect == Defect::DoubledSigma {
+            2.0
+        } else {
+            1.0
+        };
         let gyro = sensor(
             "gyro",
             dt_s,

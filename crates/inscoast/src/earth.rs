@@ -72,15 +72,21 @@ pub fn gravity_ellipsoid_mps2(sin_lat: f64) -> f64 {
 /// component; Groves eq. 2.140's small north component at height). With the height
 /// correction off, the ellipsoid value is used at any height.
 #[inline]
-pub fn gravity_ned_mps2(sin_lat: f64, cos_lat: f64, height_m: f64, height_correction: bool) -> Vector3<f64> {
+pub fn gravity_ned_mps2(
+    sin_lat: f64,
+    cos_lat: f64,
+    height_m: f64,
+    height_correction: bool,
+) -> Vector3<f64> {
     let g0 = gravity_ellipsoid_mps2(sin_lat);
+    // Local::from_sin_cos inlines the same formula for speed; a test keeps them equal.
     if !height_correction {
         return Vector3::new(0.0, 0.0, g0);
     }
     let s2 = sin_lat * sin_lat;
     let h = height_m;
-    let down = g0
-        * (1.0 - 2.0 / A_M * (1.0 + F + M_RATIO - 2.0 * F * s2) * h + 3.0 * h * h / (A_M * A_M));
+    let down =
+        g0 * (1.0 - 2.0 / A_M * (1.0 + F + M_RATIO - 2.0 * F * s2) * h + 3.0 * h * h / (A_M * A_M));
     let north = -8.08e-9 * h * 2.0 * sin_lat * cos_lat;
     Vector3::new(north, 0.0, down)
 }
@@ -102,10 +108,15 @@ pub fn transport_rate_ned_rps(
 ) -> Vector3<f64> {
     let re = r_e_m + height_m;
     let rn = r_n_m + height_m;
-    Vector3::new(v_ned_mps.y / re, -v_ned_mps.x / rn, -v_ned_mps.y * tan_lat / re)
+    Vector3::new(
+        v_ned_mps.y / re,
+        -v_ned_mps.x / rn,
+        -v_ned_mps.y * tan_lat / re,
+    )
 }
 
-/// Everything about the Earth at one point that a mechanization step needs, computed once.
+/// Everything about the Earth at one point that a mechanization step needs, computed once
+/// (one square root serves both radii and gravity; reciprocals are taken once).
 #[derive(Debug, Clone, Copy)]
 pub struct Local {
     pub sin_lat: f64,
@@ -113,6 +124,9 @@ pub struct Local {
     pub r_n_m: f64,
     pub r_e_m: f64,
     pub height_m: f64,
+    /// 1 / (R_N + h) and 1 / (R_E + h) (1/m).
+    pub inv_rn_h: f64,
+    pub inv_re_h: f64,
     pub gravity_ned_mps2: Vector3<f64>,
     pub earth_rate_ned_rps: Vector3<f64>,
 }
@@ -121,18 +135,38 @@ impl Local {
     #[inline]
     pub fn new(lat_rad: f64, height_m: f64, terms: &Terms) -> Self {
         let (sin_lat, cos_lat) = lat_rad.sin_cos();
+        Self::from_sin_cos(sin_lat, cos_lat, height_m, terms)
+    }
+
+    /// As [`Local::new`] from the sine and cosine of the latitude.
+    #[inline]
+    pub fn from_sin_cos(sin_lat: f64, cos_lat: f64, height_m: f64, terms: &Terms) -> Self {
+        let s2 = sin_lat * sin_lat;
+        let w2 = 1.0 - E2 * s2;
+        let w = w2.sqrt();
+        let r_e_m = A_M / w;
+        let r_n_m = r_e_m * (1.0 - E2) / w2;
+        let g0 = GAMMA_E_MPS2 * (1.0 + SOMIGLIANA_K * s2) / w;
+        let gravity_ned_mps2 = if terms.gravity_height_correction {
+            let h = height_m;
+            Vector3::new(
+                -8.08e-9 * h * 2.0 * sin_lat * cos_lat,
+                0.0,
+                g0 * (1.0 - 2.0 / A_M * (1.0 + F + M_RATIO - 2.0 * F * s2) * h
+                    + 3.0 * h * h / (A_M * A_M)),
+            )
+        } else {
+            Vector3::new(0.0, 0.0, g0)
+        };
         Self {
             sin_lat,
             cos_lat,
-            r_n_m: meridian_radius_m(sin_lat),
-            r_e_m: transverse_radius_m(sin_lat),
+            r_n_m,
+            r_e_m,
             height_m,
-            gravity_ned_mps2: gravity_ned_mps2(
-                sin_lat,
-                cos_lat,
-                height_m,
-                terms.gravity_height_correction,
-            ),
+            inv_rn_h: 1.0 / (r_n_m + height_m),
+            inv_re_h: 1.0 / (r_e_m + height_m),
+            gravity_ned_mps2,
             earth_rate_ned_rps: earth_rate_ned_rps(sin_lat, cos_lat),
         }
     }
@@ -140,12 +174,10 @@ impl Local {
     /// Transport rate at this point for velocity `v`.
     #[inline]
     pub fn transport_rate(&self, v: &Vector3<f64>) -> Vector3<f64> {
-        transport_rate_ned_rps(
-            v,
-            self.sin_lat / self.cos_lat,
-            self.r_n_m,
-            self.r_e_m,
-            self.height_m,
+        Vector3::new(
+            v.y * self.inv_re_h,
+            -v.x * self.inv_rn_h,
+            -v.y * self.inv_re_h * self.sin_lat / self.cos_lat,
         )
     }
 
@@ -153,8 +185,8 @@ impl Local {
     #[inline]
     pub fn position_rates(&self, v: &Vector3<f64>) -> (f64, f64, f64) {
         (
-            v.x / (self.r_n_m + self.height_m),
-            v.y / ((self.r_e_m + self.height_m) * self.cos_lat),
+            v.x * self.inv_rn_h,
+            v.y * self.inv_re_h / self.cos_lat,
             -v.z,
         )
     }
@@ -189,6 +221,18 @@ mod tests {
         let dg = g0 - g1000;
         assert!((dg - 3.086e-3).abs() < 1.5e-5, "free-air drop {dg}");
         assert!((g1000 - 9.805_897).abs() < 1e-6, "{g1000}");
+    }
+
+    #[test]
+    fn local_agrees_with_the_reference_formulas() {
+        let t = Terms::default();
+        for &(lat, h) in &[(0.3_f64, 0.0), (0.84, 1000.0), (-1.2, 12_000.0)] {
+            let l = Local::new(lat, h, &t);
+            let (s, c) = lat.sin_cos();
+            assert!((l.gravity_ned_mps2 - gravity_ned_mps2(s, c, h, true)).norm() < 1e-14);
+            assert!((l.r_n_m - meridian_radius_m(s)).abs() < 1e-8);
+            assert!((l.r_e_m - transverse_radius_m(s)).abs() < 1e-8);
+        }
     }
 
     #[test]

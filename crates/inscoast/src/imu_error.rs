@@ -114,7 +114,8 @@ impl TriadErrors {
             out += n.white_sigma_per_sample * streams.normal3(s.white);
         }
         if a.gm {
-            self.gauss_markov = n.gm_phi * self.gauss_markov + n.gm_step_sigma * streams.normal3(s.gm);
+            self.gauss_markov =
+                n.gm_phi * self.gauss_markov + n.gm_step_sigma * streams.normal3(s.gm);
         }
         if a.rrw {
             self.random_walk += n.rrw_step_sigma * streams.normal3(s.rrw);
@@ -151,10 +152,27 @@ impl ImuErrors {
 
     /// The sample the INS sees for the perfect sample `truth`.
     #[inline]
-    pub fn corrupt(&mut self, truth: &ImuSample, cfg: &ModelConfig, streams: &mut Streams) -> ImuSample {
+    pub fn corrupt(
+        &mut self,
+        truth: &ImuSample,
+        cfg: &ModelConfig,
+        streams: &mut Streams,
+    ) -> ImuSample {
         ImuSample {
-            w_ib_b_rps: self.gyro.corrupt(&truth.w_ib_b_rps, &cfg.gyro, &GYRO, self.gyro_active, streams),
-            f_b_mps2: self.accel.corrupt(&truth.f_b_mps2, &cfg.accel, &ACCEL, self.accel_active, streams),
+            w_ib_b_rps: self.gyro.corrupt(
+                &truth.w_ib_b_rps,
+                &cfg.gyro,
+                &GYRO,
+                self.gyro_active,
+                streams,
+            ),
+            f_b_mps2: self.accel.corrupt(
+                &truth.f_b_mps2,
+                &cfg.accel,
+                &ACCEL,
+                self.accel_active,
+                streams,
+            ),
         }
     }
 }

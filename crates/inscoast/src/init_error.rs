@@ -23,7 +23,9 @@ pub fn offset_position(state: &mut NavState, d_ned_m: &Vector3<f64>) {
 pub fn initial_ins_state(truth: &NavState, cfg: &ModelConfig, streams: &mut Streams) -> NavState {
     let mut ins = *truth;
     if cfg.active(Source::InitPosition) {
-        let d = cfg.init_pos_sigma_m.component_mul(&streams.normal3(Source::InitPosition));
+        let d = cfg
+            .init_pos_sigma_m
+            .component_mul(&streams.normal3(Source::InitPosition));
         offset_position(&mut ins, &d);
     }
     if cfg.active(Source::InitVelocity) {

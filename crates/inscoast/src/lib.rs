@@ -17,9 +17,9 @@ pub mod init_error;
 pub mod mechanization;
 pub mod rng;
 pub mod run;
+pub mod sim;
 pub mod source;
 pub mod stats;
-pub mod sim;
 pub mod truth;
 
 pub use config::{ModelConfig, Trajectory};

@@ -3,12 +3,13 @@
 //! The same code serves the truth (perfect samples) and the INS (corrupted samples):
 //! - attitude: q ← exp(−ω_in dt) ⊗ q ⊗ exp(ω_ib dt), both exponentials exact;
 //! - velocity: v̇ = C_b^n f − (2 ω_ie + ω_en) × v + g, explicit midpoint (second order), the
-//!   specific force resolved with the mean of the start and end attitudes;
+//!   specific force resolved with the mean of the start and end attitudes, rates at the
+//!   mid-step velocity;
 //! - position (latitude, longitude, height): trapezoid on the velocity, with the radii,
 //!   gravity and rates evaluated once per step at the predicted mid-point.
 
 use crate::attitude::{exp_rotation, renormalize};
-use crate::earth::{Local, Terms};
+use crate::earth::{A_M, E2, Local, Terms};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -21,6 +22,68 @@ pub struct NavState {
     pub vel_ned_mps: Vector3<f64>,
     /// Body→NED attitude.
     pub q_nb: UnitQuaternion<f64>,
+    /// sin and cos of `lat_rad`, carried from step to step so that no step needs a trig
+    /// call; valid only while `lat_rad` equals the latitude they were made for, checked on
+    /// use, so code that moves `lat_rad` directly stays correct.
+    #[serde(default)]
+    pub lat_trig: LatTrig,
+}
+
+/// Cached sine and cosine of a latitude.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct LatTrig {
+    pub lat_rad: f64,
+    pub sin: f64,
+    pub cos: f64,
+}
+
+impl NavState {
+    /// A state at rest or moving, with the trig cache filled.
+    pub fn new(
+        lat_rad: f64,
+        lon_rad: f64,
+        height_m: f64,
+        vel_ned_mps: Vector3<f64>,
+        q_nb: UnitQuaternion<f64>,
+    ) -> Self {
+        let (sin, cos) = lat_rad.sin_cos();
+        Self {
+            lat_rad,
+            lon_rad,
+            height_m,
+            vel_ned_mps,
+            q_nb,
+            lat_trig: LatTrig { lat_rad, sin, cos },
+        }
+    }
+
+    /// sin and cos of the latitude, from the cache when it is current.
+    #[inline]
+    pub fn sin_cos_lat(&self) -> (f64, f64) {
+        if self.lat_trig.lat_rad == self.lat_rad {
+            (self.lat_trig.sin, self.lat_trig.cos)
+        } else {
+            self.lat_rad.sin_cos()
+        }
+    }
+}
+
+/// sin and cos of a small angle `d` (rad) by series when |d| < 1e-4 (exact to rounding).
+#[inline]
+fn small_sin_cos(d: f64) -> (f64, f64) {
+    if d.abs() < 1e-4 {
+        let d2 = d * d;
+        (d * (1.0 - d2 / 6.0), 1.0 - 0.5 * d2 * (1.0 - d2 / 12.0))
+    } else {
+        d.sin_cos()
+    }
+}
+
+/// sin and cos of a + d from those of a and the small angle d.
+#[inline]
+fn add_angle(s: f64, c: f64, d: f64) -> (f64, f64) {
+    let (sd, cd) = small_sin_cos(d);
+    (s * cd + c * sd, c * cd - s * sd)
 }
 
 /// One IMU sample: the mean specific force and angular rate over the sample interval.
@@ -56,33 +119,35 @@ impl NavState {
     #[inline]
     pub fn step(&mut self, s: &ImuSample, dt_s: f64, terms: &Terms, defect: Defect) {
         let v0 = self.vel_ned_mps;
-        // Mid-point position predicted with the start velocity: O(dt²) accurate, which is
-        // all the slowly varying Earth quantities need.
-        let here = Local::new(self.lat_rad, self.height_m, terms);
-        let (dlat0, _, dh0) = here.position_rates(&v0);
-        let lat_mid = self.lat_rad + 0.5 * dt_s * dlat0;
-        let h_mid = self.height_m + 0.5 * dt_s * dh0;
-        let mid = Local::new(lat_mid, h_mid, terms);
+        // Mid-point of the step predicted with the start velocity (O(dt²), all the slowly
+        // varying Earth quantities need). Its sine and cosine follow from the start's by the
+        // angle-addition series, exact to rounding for the ~1e-9 rad half-step.
+        let (s0, c0) = self.sin_cos_lat();
+        let w2 = 1.0 - E2 * s0 * s0;
+        let r_n0 = A_M * (1.0 - E2) / (w2 * w2.sqrt());
+        let d = 0.5 * dt_s * v0.x / (r_n0 + self.height_m);
+        let (s_mid, c_mid) = add_angle(s0, c0, d);
+        let h_mid = self.height_m - 0.5 * dt_s * v0.z;
+        let mid = Local::from_sin_cos(s_mid, c_mid, h_mid, terms);
 
         let mut g = mid.gravity_ned_mps2;
         if defect == Defect::WrongGravity {
             g *= 1.01;
         }
         let w_ie = mid.earth_rate_ned_rps;
-        // (2 ω_ie + ω_en): the rate whose cross product with v is the Coriolis and
+        // (2 ω_ie + ω_en): the rate whose cross product with v gives the Coriolis and
         // transport-rate acceleration.
         let coriolis_scale = match (terms.coriolis, defect) {
             (false, _) => 0.0,
             (true, Defect::CoriolisSign) => -2.0,
             (true, _) => 2.0,
         };
-        let coriolis_rate = |v: &Vector3<f64>| -> Vector3<f64> {
-            let w_en = if terms.transport_rate {
+        let transport = |v: &Vector3<f64>| -> Vector3<f64> {
+            if terms.transport_rate {
                 mid.transport_rate(v)
             } else {
                 Vector3::zeros()
-            };
-            coriolis_scale * w_ie + w_en
+            }
         };
         let resolve = |q: &UnitQuaternion<f64>| -> Vector3<f64> {
             if defect == Defect::TransposedAttitude {
@@ -92,25 +157,28 @@ impl NavState {
             }
         };
 
-        // Half-step velocity for the rates, then the attitude with ω_in at the mid-point.
+        // Mid-step velocity (Euler half step), then the attitude with ω_in at the mid-point,
+        // then the full velocity step with the mean specific force and mid-point rates.
         let f0 = resolve(&self.q_nb);
-        let v_half = v0 + 0.5 * dt_s * (f0 + g - coriolis_rate(&v0).cross(&v0));
-        let w_in = w_ie
-            + if terms.transport_rate {
-                mid.transport_rate(&v_half)
-            } else {
-                Vector3::zeros()
-            };
+        let w_en0 = transport(&v0);
+        let v_mid = v0 + 0.5 * dt_s * (f0 + g - (coriolis_scale * w_ie + w_en0).cross(&v0));
+        let w_en_mid = transport(&v_mid);
+        let w_in = w_ie + w_en_mid;
         let q1 = renormalize(
             &(exp_rotation(&(-dt_s * w_in)) * self.q_nb * exp_rotation(&(dt_s * s.w_ib_b_rps))),
         );
         let f_mean = 0.5 * (f0 + resolve(&q1));
-        let v_mid = v0 + 0.5 * dt_s * (f_mean + g - coriolis_rate(&v0).cross(&v0));
-        let v1 = v0 + dt_s * (f_mean + g - coriolis_rate(&v_mid).cross(&v_mid));
+        let v1 = v0 + dt_s * (f_mean + g - (coriolis_scale * w_ie + w_en_mid).cross(&v_mid));
 
         let v_avg = 0.5 * (v0 + v1);
         let (dlat, dlon, dh) = mid.position_rates(&v_avg);
+        let (s1, c1) = add_angle(s_mid, c_mid, dt_s * dlat - d);
         self.lat_rad += dt_s * dlat;
+        self.lat_trig = LatTrig {
+            lat_rad: self.lat_rad,
+            sin: s1,
+            cos: c1,
+        };
         self.lon_rad += dt_s * dlon;
         self.height_m += dt_s * dh;
         self.vel_ned_mps = v1;

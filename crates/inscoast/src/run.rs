@@ -7,7 +7,7 @@ use crate::earth::{meridian_radius_m, transverse_radius_m};
 use crate::imu_error::ImuErrors;
 use crate::init_error::initial_ins_state;
 use crate::mechanization::{ImuSample, NavState};
-use crate::rng::{Streams, StreamsState};
+use crate::rng::Streams;
 use crate::truth::Truth;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -53,7 +53,7 @@ pub struct RunState {
     pub truth: Truth,
     pub ins: NavState,
     pub imu: ImuErrors,
-    pub streams: StreamsState,
+    pub streams: Streams,
     pub samples_done: u64,
 }
 
@@ -149,19 +149,22 @@ impl Run {
             truth: self.truth,
             ins: self.ins,
             imu: self.imu,
-            streams: self.streams.state(),
+            streams: self.streams.clone(),
             samples_done: self.samples_done,
         }
     }
 
     /// Restores a saved state; `None` if its stream state is malformed.
     pub fn restore(cfg: Arc<ModelConfig>, s: &RunState) -> Option<Self> {
+        if !s.streams.is_well_formed() {
+            return None;
+        }
         Some(Self {
             cfg,
             truth: s.truth,
             ins: s.ins,
             imu: s.imu,
-            streams: Streams::from_state(&s.streams)?,
+            streams: s.streams.clone(),
             samples_done: s.samples_done,
         })
     }

@@ -106,7 +106,11 @@ impl Simulation {
     pub fn samples_at(&self, t_s: f64) -> u64 {
         let x = t_s / self.cfg.dt_s;
         let r = x.round();
-        let n = if (x - r).abs() <= 1e-9 * r.max(1.0) { r } else { x.floor() };
+        let n = if (x - r).abs() <= 1e-9 * r.max(1.0) {
+            r
+        } else {
+            x.floor()
+        };
         n.max(0.0) as u64
     }
 
@@ -147,7 +151,9 @@ impl Simulation {
                 let (s, c) = (turn.heading0_rad + turn.rate_rps * turn.time_s).sin_cos();
                 Vector3::new(-s, c, 0.0) * (turn.speed_mps * turn.rate_rps) - here.gravity_ned_mps2
             }
-            crate::truth::Truth::External { state, sample } => state.q_nb.transform_vector(&sample.f_b_mps2),
+            crate::truth::Truth::External { state, sample } => {
+                state.q_nb.transform_vector(&sample.f_b_mps2)
+            }
         }
     }
 
@@ -173,7 +179,8 @@ impl Simulation {
             att_err_roll_deg: e.att_rpy_rad.x.to_degrees(),
             att_err_pitch_deg: e.att_rpy_rad.y.to_degrees(),
             att_err_yaw_deg: e.att_rpy_rad.z.to_degrees(),
-            coast_time_s: (self.run.samples_done() - self.coast_start_samples) as f64 * self.cfg.dt_s,
+            coast_time_s: (self.run.samples_done() - self.coast_start_samples) as f64
+                * self.cfg.dt_s,
             sigma_h_m: self.companion.horizontal_rms_m(),
             sigma_v_m: sig.z,
             p_hal_exceeded: self.companion.prob_horizontal_exceeds(self.hal_m),

@@ -84,7 +84,10 @@ impl SourceSet {
     }
 
     pub fn iter(self) -> impl Iterator<Item = Source> {
-        Source::ALL.iter().copied().filter(move |s| self.contains(*s))
+        Source::ALL
+            .iter()
+            .copied()
+            .filter(move |s| self.contains(*s))
     }
 }
 

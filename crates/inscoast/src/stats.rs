@@ -213,7 +213,9 @@ mod tests {
 
     #[test]
     fn merge_equals_push_all() {
-        let xs: Vec<f64> = (0..1000).map(|i| ((i * 7919) % 1013) as f64 / 97.0).collect();
+        let xs: Vec<f64> = (0..1000)
+            .map(|i| ((i * 7919) % 1013) as f64 / 97.0)
+            .collect();
         let all = Moments::of(&xs);
         let merged = Moments::of(&xs[..333]).merge(&Moments::of(&xs[333..]));
         for (a, b) in [
@@ -234,7 +236,9 @@ mod tests {
         assert!((chi2_sf(5.991, 2.0) - 0.05).abs() < 1e-4);
         assert!((chi2_sf(3.0, 2.0) - (-1.5f64).exp()).abs() < 1e-12);
         // A two-point sample has S = 0, K = 1: JB = n/6 · 1 = n/6.
-        let xs: Vec<f64> = (0..600).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        let xs: Vec<f64> = (0..600)
+            .map(|i| if i % 2 == 0 { 1.0 } else { -1.0 })
+            .collect();
         let jb = jarque_bera(&xs);
         assert!((jb.statistic - 100.0).abs() < 1e-9);
         assert!(jb.rejects(0.05));

@@ -5,10 +5,11 @@
 //!   reference position is integrated with RK4 from the analytic velocity; the perfect
 //!   samples come from the analytic kinematics at each interval's mid-point, and the truth
 //!   mechanization integrates them (so the integrator can be checked against the reference).
-//! The truth always uses the full Earth model ([`Terms::default`]); only the INS can be
-//! given a reduced one.
 //! - External: samples from outside (FMU inputs), held over the step; the truth mechanization
 //!   integrates them.
+//!
+//! The truth always uses the full Earth model ([`Terms::default`]); only the INS can be
+//! given a reduced one.
 
 use crate::attitude::from_euler_rad;
 use crate::config::{ModelConfig, Trajectory};
@@ -35,7 +36,9 @@ pub struct CoordinatedTurn {
 impl CoordinatedTurn {
     pub fn new(cfg: &ModelConfig, speed_mps: f64, rate_rps: f64, heading0_rad: f64) -> Self {
         let terms = Terms::default();
-        let g = Local::new(cfg.lat0_rad, cfg.height0_m, &terms).gravity_ned_mps2.z;
+        let g = Local::new(cfg.lat0_rad, cfg.height0_m, &terms)
+            .gravity_ned_mps2
+            .z;
         Self {
             speed_mps,
             rate_rps,
@@ -64,13 +67,13 @@ impl CoordinatedTurn {
 
     /// The reference state at `time_s`.
     pub fn state(&self) -> NavState {
-        NavState {
-            lat_rad: self.lat_rad,
-            lon_rad: self.lon_rad,
-            height_m: self.height_m,
-            vel_ned_mps: self.velocity_ned_mps(self.time_s),
-            q_nb: self.attitude(self.time_s),
-        }
+        NavState::new(
+            self.lat_rad,
+            self.lon_rad,
+            self.height_m,
+            self.velocity_ned_mps(self.time_s),
+            self.attitude(self.time_s),
+        )
     }
 
     fn position_rate(&self, lat: f64, t: f64) -> (f64, f64) {
@@ -100,8 +103,16 @@ impl CoordinatedTurn {
         let (s, c) = self.heading(t_mid).sin_cos();
         let v_dot = Vector3::new(-s, c, 0.0) * (self.speed_mps * self.rate_rps);
         let w_ie = here.earth_rate_ned_rps;
-        let w_en = if self.terms.transport_rate { here.transport_rate(&v) } else { Vector3::zeros() };
-        let cor = if self.terms.coriolis { 2.0 * w_ie } else { Vector3::zeros() };
+        let w_en = if self.terms.transport_rate {
+            here.transport_rate(&v)
+        } else {
+            Vector3::zeros()
+        };
+        let cor = if self.terms.coriolis {
+            2.0 * w_ie
+        } else {
+            Vector3::zeros()
+        };
         let f_n = v_dot + (cor + w_en).cross(&v) - here.gravity_ned_mps2;
         let q = self.attitude(t_mid);
         let (sr, cr) = self.roll_rad.sin_cos();
@@ -124,32 +135,52 @@ pub enum Truth {
     /// Constant exact state and its constant perfect sample.
     Stationary { state: NavState, sample: ImuSample },
     /// Coordinated turn: generator plus the truth mechanization of its samples.
-    Turn { turn: CoordinatedTurn, state: NavState },
+    Turn {
+        turn: CoordinatedTurn,
+        state: NavState,
+    },
     /// Held external sample plus the truth mechanization.
     External { state: NavState, sample: ImuSample },
 }
 
 impl Truth {
     pub fn new(cfg: &ModelConfig) -> Self {
-        let level = NavState {
-            lat_rad: cfg.lat0_rad,
-            lon_rad: cfg.lon0_rad,
-            height_m: cfg.height0_m,
-            vel_ned_mps: Vector3::zeros(),
-            q_nb: UnitQuaternion::identity(),
-        };
+        let level = NavState::new(
+            cfg.lat0_rad,
+            cfg.lon0_rad,
+            cfg.height0_m,
+            Vector3::zeros(),
+            UnitQuaternion::identity(),
+        );
         match cfg.trajectory {
             Trajectory::Stationary => Truth::Stationary {
                 state: level,
-                sample: stationary_sample(cfg.lat0_rad, cfg.height0_m, &level.q_nb, &Terms::default()),
+                sample: stationary_sample(
+                    cfg.lat0_rad,
+                    cfg.height0_m,
+                    &level.q_nb,
+                    &Terms::default(),
+                ),
             },
-            Trajectory::CoordinatedTurn { speed_mps, rate_rps, heading0_rad } => {
+            Trajectory::CoordinatedTurn {
+                speed_mps,
+                rate_rps,
+                heading0_rad,
+            } => {
                 let turn = CoordinatedTurn::new(cfg, speed_mps, rate_rps, heading0_rad);
-                Truth::Turn { turn, state: turn.state() }
+                Truth::Turn {
+                    turn,
+                    state: turn.state(),
+                }
             }
             Trajectory::External => Truth::External {
                 state: level,
-                sample: stationary_sample(cfg.lat0_rad, cfg.height0_m, &level.q_nb, &Terms::default()),
+                sample: stationary_sample(
+                    cfg.lat0_rad,
+                    cfg.height0_m,
+                    &level.q_nb,
+                    &Terms::default(),
+                ),
             },
         }
     }
@@ -157,7 +188,9 @@ impl Truth {
     /// The true state now.
     pub fn state(&self) -> &NavState {
         match self {
-            Truth::Stationary { state, .. } | Truth::Turn { state, .. } | Truth::External { state, .. } => state,
+            Truth::Stationary { state, .. }
+            | Truth::Turn { state, .. }
+            | Truth::External { state, .. } => state,
         }
     }
 
