@@ -3,9 +3,9 @@
 //! The same code serves the truth (perfect samples) and the INS (corrupted samples):
 //! - attitude: q ← exp(−ω_in dt) ⊗ q ⊗ exp(ω_ib dt), both exponentials exact;
 //! - velocity: v̇ = C_b^n f − (2 ω_ie + ω_en) × v + g, explicit midpoint (second order), the
-//!   specific force resolved with the mean of the start and end attitudes, rates at the
+//!   specific force averaged over the body's rotation during the step, rates at the
 //!   mid-step velocity;
-//! - position (latitude, longitude, height): trapezoid on the velocity, with the radii,
+//! - position (latitude, longitude, height): corrected trapezoid on the velocity, with the radii,
 //!   gravity and rates evaluated once per step at the predicted mid-point.
 
 use crate::attitude::{exp_rotation, renormalize};
@@ -149,28 +149,43 @@ impl NavState {
                 Vector3::zeros()
             }
         };
-        let resolve = |q: &UnitQuaternion<f64>| -> Vector3<f64> {
+        let resolve = |q: &UnitQuaternion<f64>, x: &Vector3<f64>| -> Vector3<f64> {
             if defect == Defect::TransposedAttitude {
-                q.inverse_transform_vector(&s.f_b_mps2)
+                q.inverse_transform_vector(x)
             } else {
-                q.transform_vector(&s.f_b_mps2)
+                q.transform_vector(x)
             }
         };
 
         // Mid-step velocity (Euler half step), then the attitude with ω_in at the mid-point,
         // then the full velocity step with the mean specific force and mid-point rates.
-        let f0 = resolve(&self.q_nb);
+        let f0 = resolve(&self.q_nb, &s.f_b_mps2);
         let w_en0 = transport(&v0);
-        let v_mid = v0 + 0.5 * dt_s * (f0 + g - (coriolis_scale * w_ie + w_en0).cross(&v0));
+        let a0 = f0 + g - (coriolis_scale * w_ie + w_en0).cross(&v0);
+        let v_mid = v0 + 0.5 * dt_s * a0;
         let w_en_mid = transport(&v_mid);
         let w_in = w_ie + w_en_mid;
         let q1 = renormalize(
             &(exp_rotation(&(-dt_s * w_in)) * self.q_nb * exp_rotation(&(dt_s * s.w_ib_b_rps))),
         );
-        let f_mean = 0.5 * (f0 + resolve(&q1));
-        let v1 = v0 + dt_s * (f_mean + g - (coriolis_scale * w_ie + w_en_mid).cross(&v_mid));
+        // Mean specific force over the step: the body turns by θ relative to NED, so
+        // (1/dt)∫ C(t) f dt = C₀ (f + θ×f/2 + θ×(θ×f)/6), exact to O(θ³) for constant rates
+        // (the rotation-compensation term of sculling algorithms).
+        let theta = dt_s * (s.w_ib_b_rps - self.q_nb.inverse_transform_vector(&w_in));
+        let tf = theta.cross(&s.f_b_mps2);
+        let f_body_mean = s.f_b_mps2 + 0.5 * tf + theta.cross(&tf) / 6.0;
+        let f_mean = resolve(&self.q_nb, &f_body_mean);
+        let v1_pred = v0 + dt_s * (f_mean + g - (coriolis_scale * w_ie + w_en_mid).cross(&v_mid));
+        // The Euler half step overshoots a turning velocity by (ω dt)²/8 and the chord mean
+        // ½(v₀ + v₁) falls short by as much: their mean is right to O(dt⁴), which keeps the
+        // Coriolis and transport terms from feeding the unstable vertical channel.
+        let v_c = 0.5 * (v_mid + 0.5 * (v0 + v1_pred));
+        let v1 = v0 + dt_s * (f_mean + g - (coriolis_scale * w_ie + transport(&v_c)).cross(&v_c));
 
-        let v_avg = 0.5 * (v0 + v1);
+        // Position: trapezoid plus its end-point correction −dt²(a₁ − a₀)/12, with
+        // a₁ − a₀ ≈ 2(ā − a₀): fourth-order for a velocity that turns at a constant rate.
+        let a_mean = (v1 - v0) / dt_s;
+        let v_avg = 0.5 * (v0 + v1) - dt_s / 6.0 * (a_mean - a0);
         let (dlat, dlon, dh) = mid.position_rates(&v_avg);
         let (s1, c1) = add_angle(s_mid, c_mid, dt_s * dlat - d);
         self.lat_rad += dt_s * dlat;

@@ -3,7 +3,8 @@
 //! - Stationary (the study): the state is constant and exact, so it is not integrated.
 //! - Level coordinated turn: speed V, heading rate ω, roll atan(Vω/g), pitch 0. Its
 //!   reference position is integrated with RK4 from the analytic velocity; the perfect
-//!   samples come from the analytic kinematics at each interval's mid-point, and the truth
+//!   samples come from the analytic kinematics (specific force at each interval's mid-point,
+//!   the rate as the exact inertial rotation over the interval), and the truth
 //!   mechanization integrates them (so the integrator can be checked against the reference).
 //! - External: samples from outside (FMU inputs), held over the step; the truth mechanization
 //!   integrates them.
@@ -115,11 +116,16 @@ impl CoordinatedTurn {
         };
         let f_n = v_dot + (cor + w_en).cross(&v) - here.gravity_ned_mps2;
         let q = self.attitude(t_mid);
-        let (sr, cr) = self.roll_rad.sin_cos();
-        let w_nb_b = Vector3::new(0.0, self.rate_rps * sr, self.rate_rps * cr);
+        // The ideal gyro measures the body's inertial rotation over the interval:
+        // q_b(t₀)⁻¹ · exp(ω_in dt) · q_b(t₁) with the navigation frame's own turn exp(ω_in dt);
+        // its rotation vector / dt is the perfect rate sample (coning included).
+        let w_in = w_ie + w_en;
+        let inc = self.attitude(self.time_s).inverse()
+            * crate::attitude::exp_rotation(&(dt_s * w_in))
+            * self.attitude(self.time_s + dt_s);
         let sample = ImuSample {
             f_b_mps2: q.inverse_transform_vector(&f_n),
-            w_ib_b_rps: w_nb_b + q.inverse_transform_vector(&(w_ie + w_en)),
+            w_ib_b_rps: inc.scaled_axis() / dt_s,
         };
         let (lat, lon) = self.rk4(self.lat_rad, self.lon_rad, self.time_s, dt_s);
         self.lat_rad = lat;
