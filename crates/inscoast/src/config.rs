@@ -198,6 +198,18 @@ impl ModelConfig {
                 "a moving truth needs |latitude| <= 89° (longitude is singular at the pole)",
             ));
         }
+        for (name, tau) in [
+            ("gyro_gm_tau_s", p.gyro_gm_tau_s),
+            ("accel_gm_tau_s", p.accel_gm_tau_s),
+        ] {
+            if p.gm_start_steady && tau.is_infinite() {
+                return Err(rule(
+                    name,
+                    tau,
+                    "gm_start_steady = true needs a finite τ (a random walk has no steady state)",
+                ));
+            }
+        }
         let dps = 1f64.to_radians();
         let k = if defect == Defect::DoubledSigma {
             2.0
@@ -293,5 +305,37 @@ impl ModelConfig {
             Source::GyroRateRandomWalk => nz(g.rrw_density),
             Source::AccelRateRandomWalk => nz(a.rrw_density),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use model_description::Value;
+
+    #[test]
+    fn conventions_give_the_documented_discretisation() {
+        let mut p = Parameters::default();
+        let c = ModelConfig::new(&p).unwrap();
+        let (dt, tau, q) = (0.01, p.gyro_gm_tau_s, p.gyro_gm_drive_dps.to_radians());
+        assert!((c.gyro.gm_phi - (-dt / tau).exp()).abs() < 1e-15);
+        let var = q * q * tau / 2.0 * (1.0 - (-2.0 * dt / tau).exp());
+        assert!((c.gyro.gm_step_sigma - var.sqrt()).abs() < 1e-15 * var.sqrt().max(1.0));
+        // Per-sample white σ is the table value; its density is σ √dt.
+        assert!((c.gyro.white_sigma_per_sample - p.gyro_white_dps.to_radians()).abs() < 1e-18);
+        assert!((c.accel.white_density - p.accel_white_g * G0_MPS2 * dt.sqrt()).abs() < 1e-15);
+        // Steady-state convention: q = σ √(2/τ), so the steady σ equals the table value.
+        p.set("gm_convention", Value::Integer(1)).unwrap();
+        let s = ModelConfig::new(&p).unwrap();
+        assert!((s.accel.gm_steady_sigma - p.accel_gm_drive_g * G0_MPS2).abs() < 1e-15);
+        // τ = ∞ is a random walk: φ = 1, increment σ = q √dt — with the density reading only.
+        assert!(p.set("gyro_gm_tau_s", Value::Real(f64::INFINITY)).is_ok());
+        assert_eq!(ModelConfig::new(&p).unwrap_err().variable, "gyro_gm_tau_s");
+        p.set("gm_convention", Value::Integer(0)).unwrap();
+        let rw = ModelConfig::new(&p).unwrap();
+        assert_eq!(rw.gyro.gm_phi, 1.0);
+        assert!((rw.gyro.gm_step_sigma - q * dt.sqrt()).abs() < 1e-18);
+        p.set("gm_start_steady", Value::Boolean(true)).unwrap();
+        assert_eq!(ModelConfig::new(&p).unwrap_err().variable, "gyro_gm_tau_s");
     }
 }
