@@ -1,7 +1,9 @@
 //! Cost of one IMU sample of a full run: truth + INS mechanization + error sources.
-//! `cargo bench -p inscoast --bench step`; each iteration is one sample.
+//! `cargo bench -p inscoast --bench step`. `single/*`: one run, one sample per iteration;
+//! `batch4/*`: four runs in SIMD lanes, reported per run-sample.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use inscoast::run::{BATCH_LANES, RunBatch};
 use inscoast::{ModelConfig, Parameters, Run, SourceSet};
 use std::hint::black_box;
 use std::sync::Arc;
@@ -24,11 +26,21 @@ fn bench(c: &mut Criterion) {
             ModelConfig::with_options(p, set, Default::default(), Default::default())
                 .expect("valid"),
         );
-        let mut run = Run::new(cfg, 0);
-        g.bench_function(name, |b| {
+        let mut run = Run::new(cfg.clone(), 0);
+        g.throughput(Throughput::Elements(1));
+        g.bench_function(format!("single/{name}"), |b| {
             b.iter(|| {
                 run.step();
                 black_box(&run);
+            })
+        });
+        // Four runs in the SIMD lanes: throughput per run-sample.
+        let mut batch = RunBatch::new(cfg, [0, 1, 2, 3]);
+        g.throughput(Throughput::Elements(BATCH_LANES as u64));
+        g.bench_function(format!("batch4/{name}"), |b| {
+            b.iter(|| {
+                batch.step();
+                black_box(&batch);
             })
         });
     }

@@ -1,7 +1,8 @@
 //! Attitude algebra: the exact quaternion exponential of a rotation vector, and Euler angles
 //! (roll, pitch, yaw; z-y-x) of a body→NED quaternion.
 
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use crate::earth::Lane;
+use nalgebra::{Quaternion, SimdBool, UnitQuaternion, Vector3};
 
 /// Exact exp of the rotation vector `phi_rad` as a unit quaternion.
 ///
@@ -10,17 +11,46 @@ use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 /// per-sample path, where increments are ~1e-5 rad.
 #[inline]
 pub fn exp_rotation(phi_rad: &Vector3<f64>) -> UnitQuaternion<f64> {
+    exp_rotation_lanes(phi_rad)
+}
+
+/// Series part of [`exp_rotation`]: cos(θ/2) and sin(θ/2)/θ from θ².
+#[inline]
+fn exp_series<T: Lane>(t2: T) -> (T, T) {
+    let c = |x: f64| T::splat(x);
+    // x = θ²/4; cos(θ/2) and sin(θ/2)/θ as series in x.
+    let x = c(0.25) * t2;
+    let w = c(1.0)
+        - x / c(2.0) * (c(1.0) - x / c(12.0) * (c(1.0) - x / c(30.0) * (c(1.0) - x / c(56.0))));
+    let s = c(0.5)
+        * (c(1.0)
+            - x / c(6.0)
+                * (c(1.0) - x / c(20.0) * (c(1.0) - x / c(42.0) * (c(1.0) - x / c(72.0)))));
+    (w, s)
+}
+
+/// [`exp_rotation`] lane by lane: the series where every lane is small, else each lane by
+/// the scalar formula, so every lane gets exactly the scalar result.
+#[inline]
+pub fn exp_rotation_lanes<T: Lane>(phi_rad: &Vector3<T>) -> UnitQuaternion<T> {
     let t2 = phi_rad.norm_squared();
-    let (w, s) = if t2 < 1e-4 {
-        // x = θ²/4; cos(θ/2) and sin(θ/2)/θ as series in x.
-        let x = 0.25 * t2;
-        let c = 1.0 - x / 2.0 * (1.0 - x / 12.0 * (1.0 - x / 30.0 * (1.0 - x / 56.0)));
-        let s = 0.5 * (1.0 - x / 6.0 * (1.0 - x / 20.0 * (1.0 - x / 42.0 * (1.0 - x / 72.0))));
-        (c, s)
+    let (w, s) = if t2.simd_lt(T::splat(1e-4)).all() {
+        exp_series(t2)
     } else {
-        let t = t2.sqrt();
-        let (sh, ch) = (0.5 * t).sin_cos();
-        (ch, sh / t)
+        let (mut w, mut s) = (T::splat(0.0), T::splat(0.0));
+        for i in 0..T::LANES {
+            let t2i = t2.extract(i);
+            let (wi, si) = if t2i < 1e-4 {
+                exp_series(t2i)
+            } else {
+                let t = t2i.sqrt();
+                let (sh, ch) = (0.5 * t).sin_cos();
+                (ch, sh / t)
+            };
+            w.replace(i, wi);
+            s.replace(i, si);
+        }
+        (w, s)
     };
     UnitQuaternion::new_unchecked(Quaternion::new(
         w,
@@ -43,11 +73,11 @@ pub fn to_euler_rad(q: &UnitQuaternion<f64>) -> Vector3<f64> {
 
 /// Re-normalises a quaternion that has drifted by rounding.
 #[inline]
-pub fn renormalize(q: &UnitQuaternion<f64>) -> UnitQuaternion<f64> {
+pub fn renormalize<T: Lane>(q: &UnitQuaternion<T>) -> UnitQuaternion<T> {
     let raw = q.into_inner();
     // One Newton step of 1/sqrt: q has |q|² = 1 + ε with ε ~ 1e-16, so this is exact.
     let n2 = raw.norm_squared();
-    UnitQuaternion::new_unchecked(raw * (1.5 - 0.5 * n2))
+    UnitQuaternion::new_unchecked(raw * (T::splat(1.5) - T::splat(0.5) * n2))
 }
 
 #[cfg(test)]

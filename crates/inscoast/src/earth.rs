@@ -115,78 +115,98 @@ pub fn transport_rate_ned_rps(
     )
 }
 
+/// A scalar or SIMD lane type the mechanization runs on: `f64` for one run, a SIMD vector
+/// of f64 for several runs at once. Every operation used is IEEE-exact lane by lane, so a
+/// SIMD lane produces the same bits as the scalar code.
+pub trait Lane: nalgebra::SimdRealField<Element = f64> + Copy {}
+impl<T: nalgebra::SimdRealField<Element = f64> + Copy> Lane for T {}
+
 /// Everything about the Earth at one point that a mechanization step needs, computed once
 /// (one square root serves both radii and gravity; reciprocals are taken once).
 #[derive(Debug, Clone, Copy)]
-pub struct Local {
-    pub sin_lat: f64,
-    pub cos_lat: f64,
-    pub r_n_m: f64,
-    pub r_e_m: f64,
-    pub height_m: f64,
+pub struct Local<T = f64> {
+    pub sin_lat: T,
+    pub cos_lat: T,
+    pub inv_cos: T,
+    pub tan_lat: T,
+    pub r_n_m: T,
+    pub r_e_m: T,
+    pub height_m: T,
     /// 1 / (R_N + h) and 1 / (R_E + h) (1/m).
-    pub inv_rn_h: f64,
-    pub inv_re_h: f64,
-    pub gravity_ned_mps2: Vector3<f64>,
-    pub earth_rate_ned_rps: Vector3<f64>,
+    pub inv_rn_h: T,
+    pub inv_re_h: T,
+    pub gravity_ned_mps2: Vector3<T>,
+    pub earth_rate_ned_rps: Vector3<T>,
 }
 
-impl Local {
+impl Local<f64> {
     #[inline]
     pub fn new(lat_rad: f64, height_m: f64, terms: &Terms) -> Self {
         let (sin_lat, cos_lat) = lat_rad.sin_cos();
         Self::from_sin_cos(sin_lat, cos_lat, height_m, terms)
     }
+}
 
+impl<T: Lane> Local<T> {
     /// As [`Local::new`] from the sine and cosine of the latitude.
     #[inline]
-    pub fn from_sin_cos(sin_lat: f64, cos_lat: f64, height_m: f64, terms: &Terms) -> Self {
+    pub fn from_sin_cos(sin_lat: T, cos_lat: T, height_m: T, terms: &Terms) -> Self {
+        let c = |x: f64| T::splat(x);
         let s2 = sin_lat * sin_lat;
-        let w2 = 1.0 - E2 * s2;
-        let w = w2.sqrt();
-        let r_e_m = A_M / w;
-        let r_n_m = r_e_m * (1.0 - E2) / w2;
-        let g0 = GAMMA_E_MPS2 * (1.0 + SOMIGLIANA_K * s2) / w;
+        let w2 = c(1.0) - c(E2) * s2;
+        // One square root and one division for both radii and gravity (independent
+        // reciprocals after that), which keeps the step's dependency chain short.
+        let inv_w = c(1.0) / w2.simd_sqrt();
+        let r_e_m = c(A_M) * inv_w;
+        let r_n_m = c(A_M * (1.0 - E2)) * inv_w * inv_w * inv_w;
+        let g0 = c(GAMMA_E_MPS2) * (c(1.0) + c(SOMIGLIANA_K) * s2) * inv_w;
         let gravity_ned_mps2 = if terms.gravity_height_correction {
             let h = height_m;
             Vector3::new(
-                -8.08e-9 * h * 2.0 * sin_lat * cos_lat,
-                0.0,
-                g0 * (1.0 - 2.0 / A_M * (1.0 + F + M_RATIO - 2.0 * F * s2) * h
-                    + 3.0 * h * h / (A_M * A_M)),
+                c(-8.08e-9) * h * c(2.0) * sin_lat * cos_lat,
+                c(0.0),
+                g0 * (c(1.0) - c(2.0 / A_M) * (c(1.0 + F + M_RATIO) - c(2.0 * F) * s2) * h
+                    + c(3.0) * h * h / c(A_M * A_M)),
             )
         } else {
-            Vector3::new(0.0, 0.0, g0)
+            Vector3::new(c(0.0), c(0.0), g0)
         };
+        let inv_cos = c(1.0) / cos_lat;
         Self {
             sin_lat,
             cos_lat,
+            inv_cos,
+            tan_lat: sin_lat * inv_cos,
             r_n_m,
             r_e_m,
             height_m,
-            inv_rn_h: 1.0 / (r_n_m + height_m),
-            inv_re_h: 1.0 / (r_e_m + height_m),
+            inv_rn_h: c(1.0) / (r_n_m + height_m),
+            inv_re_h: c(1.0) / (r_e_m + height_m),
             gravity_ned_mps2,
-            earth_rate_ned_rps: earth_rate_ned_rps(sin_lat, cos_lat),
+            earth_rate_ned_rps: Vector3::new(
+                c(OMEGA_IE_RPS) * cos_lat,
+                c(0.0),
+                -(c(OMEGA_IE_RPS) * sin_lat),
+            ),
         }
     }
 
     /// Transport rate at this point for velocity `v`.
     #[inline]
-    pub fn transport_rate(&self, v: &Vector3<f64>) -> Vector3<f64> {
+    pub fn transport_rate(&self, v: &Vector3<T>) -> Vector3<T> {
         Vector3::new(
             v.y * self.inv_re_h,
             -v.x * self.inv_rn_h,
-            -v.y * self.inv_re_h * self.sin_lat / self.cos_lat,
+            -v.y * self.inv_re_h * self.tan_lat,
         )
     }
 
     /// Rates of latitude, longitude (rad/s) and height (m/s) for velocity `v`.
     #[inline]
-    pub fn position_rates(&self, v: &Vector3<f64>) -> (f64, f64, f64) {
+    pub fn position_rates(&self, v: &Vector3<T>) -> (T, T, T) {
         (
             v.x * self.inv_rn_h,
-            v.y * self.inv_re_h / self.cos_lat,
+            v.y * self.inv_re_h * self.inv_cos,
             -v.z,
         )
     }

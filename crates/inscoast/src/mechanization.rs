@@ -8,8 +8,9 @@
 //! - position (latitude, longitude, height): corrected trapezoid on the velocity, with the radii,
 //!   gravity and rates evaluated once per step at the predicted mid-point.
 
-use crate::attitude::{exp_rotation, renormalize};
-use crate::earth::{A_M, E2, Local, Terms};
+use crate::attitude::{exp_rotation_lanes, renormalize};
+use crate::earth::{A_M, E2, Lane, Local, Terms};
+use nalgebra::SimdBool;
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -35,6 +36,9 @@ pub struct LatTrig {
     pub lat_rad: f64,
     pub sin: f64,
     pub cos: f64,
+    /// 1 / (R_N + h) (1/m) of the last step's mid-point: predicts the next half step,
+    /// where a relative change of 1e-9 between steps does not matter.
+    pub inv_rn_h: f64,
 }
 
 impl NavState {
@@ -46,44 +50,120 @@ impl NavState {
         vel_ned_mps: Vector3<f64>,
         q_nb: UnitQuaternion<f64>,
     ) -> Self {
-        let (sin, cos) = lat_rad.sin_cos();
-        Self {
+        let mut s = Self {
             lat_rad,
             lon_rad,
             height_m,
             vel_ned_mps,
             q_nb,
-            lat_trig: LatTrig { lat_rad, sin, cos },
+            lat_trig: LatTrig::default(),
+        };
+        s.lat_trig = s.fresh_trig();
+        s
+    }
+
+    fn fresh_trig(&self) -> LatTrig {
+        let (sin, cos) = self.lat_rad.sin_cos();
+        let w2 = 1.0 - E2 * sin * sin;
+        LatTrig {
+            lat_rad: self.lat_rad,
+            sin,
+            cos,
+            inv_rn_h: 1.0 / (A_M * (1.0 - E2) / (w2 * w2.sqrt()) + self.height_m),
         }
     }
 
-    /// sin and cos of the latitude, from the cache when it is current.
+    /// The latitude cache, recomputed when `lat_rad` was moved from outside.
     #[inline]
-    pub fn sin_cos_lat(&self) -> (f64, f64) {
+    pub fn lat_trig(&self) -> LatTrig {
         if self.lat_trig.lat_rad == self.lat_rad {
-            (self.lat_trig.sin, self.lat_trig.cos)
+            self.lat_trig
         } else {
-            self.lat_rad.sin_cos()
+            self.fresh_trig()
         }
     }
 }
 
-/// sin and cos of a small angle `d` (rad) by series when |d| < 1e-4 (exact to rounding).
+/// sin and cos of a small angle `d` (rad): series where every lane has |d| < 1e-4 (exact to
+/// rounding there), else each lane by the scalar rule.
 #[inline]
-fn small_sin_cos(d: f64) -> (f64, f64) {
-    if d.abs() < 1e-4 {
+fn small_sin_cos<T: Lane>(d: T) -> (T, T) {
+    let series = |d: T| {
         let d2 = d * d;
-        (d * (1.0 - d2 / 6.0), 1.0 - 0.5 * d2 * (1.0 - d2 / 12.0))
-    } else {
-        d.sin_cos()
+        (
+            d * (T::splat(1.0) - d2 / T::splat(6.0)),
+            T::splat(1.0) - T::splat(0.5) * d2 * (T::splat(1.0) - d2 / T::splat(12.0)),
+        )
+    };
+    if d.simd_abs().simd_lt(T::splat(1e-4)).all() {
+        return series(d);
     }
+    let (mut s, mut c) = (T::splat(0.0), T::splat(0.0));
+    for i in 0..T::LANES {
+        let di = d.extract(i);
+        let (si, ci) = if di.abs() < 1e-4 {
+            series(T::splat(di))
+        } else {
+            let (a, b) = di.sin_cos();
+            (T::splat(a), T::splat(b))
+        };
+        s.replace(i, si.extract(0));
+        c.replace(i, ci.extract(0));
+    }
+    (s, c)
 }
 
 /// sin and cos of a + d from those of a and the small angle d.
 #[inline]
-fn add_angle(s: f64, c: f64, d: f64) -> (f64, f64) {
+fn add_angle<T: Lane>(s: T, c: T, d: T) -> (T, T) {
     let (sd, cd) = small_sin_cos(d);
     (s * cd + c * sd, c * cd - s * sd)
+}
+
+/// Navigation states of one or several runs, one per lane of `T` (`f64`: one run), with the
+/// latitude's sine and cosine and the half-step radius carried along.
+#[derive(Debug, Clone, Copy)]
+pub struct NavLanes<T> {
+    pub lat_rad: T,
+    pub lon_rad: T,
+    pub height_m: T,
+    pub vel_ned_mps: Vector3<T>,
+    pub q_nb: UnitQuaternion<T>,
+    pub sin_lat: T,
+    pub cos_lat: T,
+    pub inv_rn_h: T,
+}
+
+impl NavLanes<f64> {
+    fn from_state(s: &NavState) -> Self {
+        let t = s.lat_trig();
+        Self {
+            lat_rad: s.lat_rad,
+            lon_rad: s.lon_rad,
+            height_m: s.height_m,
+            vel_ned_mps: s.vel_ned_mps,
+            q_nb: s.q_nb,
+            sin_lat: t.sin,
+            cos_lat: t.cos,
+            inv_rn_h: t.inv_rn_h,
+        }
+    }
+
+    fn to_state(self) -> NavState {
+        NavState {
+            lat_rad: self.lat_rad,
+            lon_rad: self.lon_rad,
+            height_m: self.height_m,
+            vel_ned_mps: self.vel_ned_mps,
+            q_nb: self.q_nb,
+            lat_trig: LatTrig {
+                lat_rad: self.lat_rad,
+                sin: self.sin_lat,
+                cos: self.cos_lat,
+                inv_rn_h: self.inv_rn_h,
+            },
+        }
+    }
 }
 
 /// One IMU sample: the mean specific force and angular rate over the sample interval.
@@ -118,87 +198,101 @@ impl NavState {
     /// Advances the state by one sample of duration `dt_s`.
     #[inline]
     pub fn step(&mut self, s: &ImuSample, dt_s: f64, terms: &Terms, defect: Defect) {
-        let v0 = self.vel_ned_mps;
-        // Mid-point of the step predicted with the start velocity (O(dt²), all the slowly
-        // varying Earth quantities need). Its sine and cosine follow from the start's by the
-        // angle-addition series, exact to rounding for the ~1e-9 rad half-step.
-        let (s0, c0) = self.sin_cos_lat();
-        let w2 = 1.0 - E2 * s0 * s0;
-        let r_n0 = A_M * (1.0 - E2) / (w2 * w2.sqrt());
-        let d = 0.5 * dt_s * v0.x / (r_n0 + self.height_m);
-        let (s_mid, c_mid) = add_angle(s0, c0, d);
-        let h_mid = self.height_m - 0.5 * dt_s * v0.z;
-        let mid = Local::from_sin_cos(s_mid, c_mid, h_mid, terms);
+        let mut lanes = NavLanes::from_state(self);
+        step_lanes(&mut lanes, &s.f_b_mps2, &s.w_ib_b_rps, dt_s, terms, defect);
+        *self = lanes.to_state();
+    }
+}
 
-        let mut g = mid.gravity_ned_mps2;
-        if defect == Defect::WrongGravity {
-            g *= 1.01;
-        }
-        let w_ie = mid.earth_rate_ned_rps;
-        // (2 ω_ie + ω_en): the rate whose cross product with v gives the Coriolis and
-        // transport-rate acceleration.
-        let coriolis_scale = match (terms.coriolis, defect) {
+/// One mechanization step for every lane: specific force `f_b` (m/s²) and angular rate
+/// `w_b` (rad/s) in body axes, held over `dt_s`.
+#[inline]
+pub fn step_lanes<T: Lane>(
+    st: &mut NavLanes<T>,
+    f_b: &Vector3<T>,
+    w_b: &Vector3<T>,
+    dt_s: f64,
+    terms: &Terms,
+    defect: Defect,
+) {
+    let c = |x: f64| T::splat(x);
+    let v0 = st.vel_ned_mps;
+    // Mid-point of the step predicted with the start velocity (O(dt²), all the slowly
+    // varying Earth quantities need). Its sine and cosine follow from the start's by the
+    // angle-addition series, exact to rounding for the ~1e-9 rad half-step.
+    let (s0, c0) = (st.sin_lat, st.cos_lat);
+    let d = c(0.5 * dt_s) * v0.x * st.inv_rn_h;
+    let (s_mid, c_mid) = add_angle(s0, c0, d);
+    let h_mid = st.height_m - c(0.5 * dt_s) * v0.z;
+    let mid = Local::from_sin_cos(s_mid, c_mid, h_mid, terms);
+
+    let mut g = mid.gravity_ned_mps2;
+    if defect == Defect::WrongGravity {
+        g *= c(1.01);
+    }
+    let w_ie = mid.earth_rate_ned_rps;
+    // (2 ω_ie + ω_en): the rate whose cross product with v gives the Coriolis and
+    // transport-rate acceleration.
+    let coriolis = w_ie
+        * c(match (terms.coriolis, defect) {
             (false, _) => 0.0,
             (true, Defect::CoriolisSign) => -2.0,
             (true, _) => 2.0,
-        };
-        let transport = |v: &Vector3<f64>| -> Vector3<f64> {
-            if terms.transport_rate {
-                mid.transport_rate(v)
-            } else {
-                Vector3::zeros()
-            }
-        };
-        let resolve = |q: &UnitQuaternion<f64>, x: &Vector3<f64>| -> Vector3<f64> {
-            if defect == Defect::TransposedAttitude {
-                q.inverse_transform_vector(x)
-            } else {
-                q.transform_vector(x)
-            }
-        };
+        });
+    let transport = |v: &Vector3<T>| -> Vector3<T> {
+        if terms.transport_rate {
+            mid.transport_rate(v)
+        } else {
+            Vector3::zeros()
+        }
+    };
+    let resolve = |q: &UnitQuaternion<T>, x: &Vector3<T>| -> Vector3<T> {
+        if defect == Defect::TransposedAttitude {
+            q.inverse_transform_vector(x)
+        } else {
+            q.transform_vector(x)
+        }
+    };
 
-        // Mid-step velocity (Euler half step), then the attitude with ω_in at the mid-point,
-        // then the full velocity step with the mean specific force and mid-point rates.
-        let f0 = resolve(&self.q_nb, &s.f_b_mps2);
-        let w_en0 = transport(&v0);
-        let a0 = f0 + g - (coriolis_scale * w_ie + w_en0).cross(&v0);
-        let v_mid = v0 + 0.5 * dt_s * a0;
-        let w_en_mid = transport(&v_mid);
-        let w_in = w_ie + w_en_mid;
-        let q1 = renormalize(
-            &(exp_rotation(&(-dt_s * w_in)) * self.q_nb * exp_rotation(&(dt_s * s.w_ib_b_rps))),
-        );
-        // Mean specific force over the step: the body turns by θ relative to NED, so
-        // (1/dt)∫ C(t) f dt = C₀ (f + θ×f/2 + θ×(θ×f)/6), exact to O(θ³) for constant rates
-        // (the rotation-compensation term of sculling algorithms).
-        let theta = dt_s * (s.w_ib_b_rps - self.q_nb.inverse_transform_vector(&w_in));
-        let tf = theta.cross(&s.f_b_mps2);
-        let f_body_mean = s.f_b_mps2 + 0.5 * tf + theta.cross(&tf) / 6.0;
-        let f_mean = resolve(&self.q_nb, &f_body_mean);
-        let v1_pred = v0 + dt_s * (f_mean + g - (coriolis_scale * w_ie + w_en_mid).cross(&v_mid));
-        // The Euler half step overshoots a turning velocity by (ω dt)²/8 and the chord mean
-        // ½(v₀ + v₁) falls short by as much: their mean is right to O(dt⁴), which keeps the
-        // Coriolis and transport terms from feeding the unstable vertical channel.
-        let v_c = 0.5 * (v_mid + 0.5 * (v0 + v1_pred));
-        let v1 = v0 + dt_s * (f_mean + g - (coriolis_scale * w_ie + transport(&v_c)).cross(&v_c));
+    // Mid-step velocity (Euler half step), then the attitude with ω_in at the mid-point,
+    // then the full velocity step with the mean specific force and mid-point rates.
+    let f0 = resolve(&st.q_nb, f_b);
+    let w_en0 = transport(&v0);
+    let a0 = f0 + g - (coriolis + w_en0).cross(&v0);
+    let v_mid = v0 + a0 * c(0.5 * dt_s);
+    let w_en_mid = transport(&v_mid);
+    let w_in = w_ie + w_en_mid;
+    let q1 = renormalize(
+        &(exp_rotation_lanes(&(w_in * c(-dt_s))) * st.q_nb * exp_rotation_lanes(&(w_b * c(dt_s)))),
+    );
+    // Mean specific force over the step: the body turns by θ relative to NED, so
+    // (1/dt)∫ C(t) f dt = C₀ (f + θ×f/2 + θ×(θ×f)/6), exact to O(θ³) for constant rates
+    // (the rotation-compensation term of sculling algorithms).
+    let theta = (w_b - st.q_nb.inverse_transform_vector(&w_in)) * c(dt_s);
+    let tf = theta.cross(f_b);
+    let f_body_mean = f_b + tf * c(0.5) + theta.cross(&tf) / c(6.0);
+    let f_mean = resolve(&st.q_nb, &f_body_mean);
+    let v1_pred = v0 + (f_mean + g - (coriolis + w_en_mid).cross(&v_mid)) * c(dt_s);
+    // The Euler half step overshoots a turning velocity by (ω dt)²/8 and the chord mean
+    // ½(v₀ + v₁) falls short by as much: their mean is right to O(dt⁴), which keeps the
+    // Coriolis and transport terms from feeding the unstable vertical channel.
+    let v_c = (v_mid + (v0 + v1_pred) * c(0.5)) * c(0.5);
+    let v1 = v0 + (f_mean + g - (coriolis + transport(&v_c)).cross(&v_c)) * c(dt_s);
 
-        // Position: trapezoid plus its end-point correction −dt²(a₁ − a₀)/12, with
-        // a₁ − a₀ ≈ 2(ā − a₀): fourth-order for a velocity that turns at a constant rate.
-        let a_mean = (v1 - v0) / dt_s;
-        let v_avg = 0.5 * (v0 + v1) - dt_s / 6.0 * (a_mean - a0);
-        let (dlat, dlon, dh) = mid.position_rates(&v_avg);
-        let (s1, c1) = add_angle(s_mid, c_mid, dt_s * dlat - d);
-        self.lat_rad += dt_s * dlat;
-        self.lat_trig = LatTrig {
-            lat_rad: self.lat_rad,
-            sin: s1,
-            cos: c1,
-        };
-        self.lon_rad += dt_s * dlon;
-        self.height_m += dt_s * dh;
-        self.vel_ned_mps = v1;
-        self.q_nb = q1;
-    }
+    // Position: trapezoid plus its end-point correction −dt²(a₁ − a₀)/12, with
+    // a₁ − a₀ ≈ 2(ā − a₀): fourth-order for a velocity that turns at a constant rate.
+    let a_mean = (v1 - v0) / c(dt_s);
+    let v_avg = (v0 + v1) * c(0.5) - (a_mean - a0) * c(dt_s / 6.0);
+    let (dlat, dlon, dh) = mid.position_rates(&v_avg);
+    let (s1, c1) = add_angle(s_mid, c_mid, c(dt_s) * dlat - d);
+    st.lat_rad += c(dt_s) * dlat;
+    st.sin_lat = s1;
+    st.cos_lat = c1;
+    st.inv_rn_h = mid.inv_rn_h;
+    st.lon_rad += c(dt_s) * dlon;
+    st.height_m += c(dt_s) * dh;
+    st.vel_ned_mps = v1;
+    st.q_nb = q1;
 }
 
 /// The perfect IMU sample that holds a body at rest on the rotating Earth with attitude

@@ -6,7 +6,7 @@ use crate::config::ModelConfig;
 use crate::earth::{meridian_radius_m, transverse_radius_m};
 use crate::imu_error::ImuErrors;
 use crate::init_error::initial_ins_state;
-use crate::mechanization::{ImuSample, NavState};
+use crate::mechanization::{ImuSample, NavLanes, NavState, step_lanes};
 use crate::rng::Streams;
 use crate::truth::Truth;
 use nalgebra::Vector3;
@@ -167,5 +167,156 @@ impl Run {
             streams: s.streams.clone(),
             samples_done: s.samples_done,
         })
+    }
+}
+
+/// SIMD lane type of [`RunBatch`]: four runs per vector.
+pub type BatchLane = simba::simd::WideF64x4;
+
+/// Number of runs a [`RunBatch`] steps together.
+pub const BATCH_LANES: usize = 4;
+
+/// Four runs of the same configuration stepped together: the truth (deterministic, so
+/// shared) is advanced once, each run's IMU errors are drawn from its own streams, and the
+/// four INS mechanizations run in the lanes of one SIMD step. Lane i produces exactly the
+/// bits of `Run::new(cfg, run_indices[i])` (the mechanization is the same generic code and
+/// every lane operation is IEEE-exact), only faster.
+#[derive(Debug, Clone)]
+pub struct RunBatch {
+    cfg: Arc<ModelConfig>,
+    truth: Truth,
+    imu: [ImuErrors; BATCH_LANES],
+    streams: [Streams; BATCH_LANES],
+    ins: NavLanes<BatchLane>,
+    samples_done: u64,
+}
+
+impl RunBatch {
+    /// The runs `run_indices` of the campaign keyed by `cfg.seed`.
+    pub fn new(cfg: Arc<ModelConfig>, run_indices: [u64; BATCH_LANES]) -> Self {
+        let runs = run_indices.map(|i| Run::new(cfg.clone(), i));
+        let lane = |f: &dyn Fn(&NavState) -> f64| {
+            BatchLane::from(std::array::from_fn::<f64, BATCH_LANES, _>(|i| {
+                f(&runs[i].ins)
+            }))
+        };
+        let vec3 = |f: &dyn Fn(&NavState) -> Vector3<f64>| {
+            Vector3::new(lane(&|s| f(s).x), lane(&|s| f(s).y), lane(&|s| f(s).z))
+        };
+        let q = nalgebra::Quaternion::new(
+            lane(&|s| s.q_nb.w),
+            lane(&|s| s.q_nb.i),
+            lane(&|s| s.q_nb.j),
+            lane(&|s| s.q_nb.k),
+        );
+        let ins = NavLanes {
+            lat_rad: lane(&|s| s.lat_rad),
+            lon_rad: lane(&|s| s.lon_rad),
+            height_m: lane(&|s| s.height_m),
+            vel_ned_mps: vec3(&|s| s.vel_ned_mps),
+            q_nb: nalgebra::UnitQuaternion::new_unchecked(q),
+            sin_lat: lane(&|s| s.lat_trig().sin),
+            cos_lat: lane(&|s| s.lat_trig().cos),
+            inv_rn_h: lane(&|s| s.lat_trig().inv_rn_h),
+        };
+        Self {
+            truth: runs[0].truth,
+            imu: runs.each_ref().map(|r| r.imu),
+            streams: runs.each_ref().map(|r| r.streams.clone()),
+            ins,
+            samples_done: 0,
+            cfg,
+        }
+    }
+
+    /// Advances all four runs by one IMU sample.
+    #[inline]
+    pub fn step(&mut self) {
+        let dt = self.cfg.dt_s;
+        let perfect = self.truth.advance(dt);
+        let mut f = [[0.0; BATCH_LANES]; 3];
+        let mut w = [[0.0; BATCH_LANES]; 3];
+        for i in 0..BATCH_LANES {
+            let seen = self.imu[i].corrupt(&perfect, &self.cfg, &mut self.streams[i]);
+            for k in 0..3 {
+                f[k][i] = seen.f_b_mps2[k];
+                w[k][i] = seen.w_ib_b_rps[k];
+            }
+        }
+        let f = Vector3::from(f.map(BatchLane::from));
+        let w = Vector3::from(w.map(BatchLane::from));
+        step_lanes(&mut self.ins, &f, &w, dt, &self.cfg.terms, self.cfg.defect);
+        self.samples_done += 1;
+    }
+
+    /// Advances by `n` samples.
+    pub fn step_n(&mut self, n: u64) {
+        for _ in 0..n {
+            self.step();
+        }
+    }
+
+    pub fn samples_done(&self) -> u64 {
+        self.samples_done
+    }
+
+    pub fn time_s(&self) -> f64 {
+        self.samples_done as f64 * self.cfg.dt_s
+    }
+
+    /// The INS state of lane `i`.
+    pub fn ins(&self, i: usize) -> NavState {
+        use simba::simd::SimdValue;
+        let x = |v: BatchLane| v.extract(i);
+        let s = &self.ins;
+        NavState::new(
+            x(s.lat_rad),
+            x(s.lon_rad),
+            x(s.height_m),
+            s.vel_ned_mps.map(x),
+            nalgebra::UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(
+                x(s.q_nb.w),
+                x(s.q_nb.i),
+                x(s.q_nb.j),
+                x(s.q_nb.k),
+            )),
+        )
+    }
+
+    /// INS − truth of lane `i`.
+    pub fn errors(&self, i: usize) -> NavErrors {
+        NavErrors::between(&self.ins(i), self.truth.state())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use model_description::Parameters;
+
+    #[test]
+    fn batch_lanes_equal_single_runs_bit_for_bit() {
+        for traj in [0, 1] {
+            let p = Parameters {
+                truth_trajectory: traj,
+                gyro_turnon_sigma_dps: 0.01,
+                accel_scale_sigma_ppm: 300.0,
+                gyro_misalign_sigma_mrad: 1.0,
+                ..Default::default()
+            };
+            let cfg = Arc::new(ModelConfig::new(&p).unwrap());
+            let idx = [3, 9, 4, 100];
+            let mut batch = RunBatch::new(cfg.clone(), idx);
+            batch.step_n(500);
+            for (lane, &i) in idx.iter().enumerate() {
+                let mut run = Run::new(cfg.clone(), i);
+                run.step_n(500);
+                assert_eq!(
+                    batch.errors(lane),
+                    run.errors(),
+                    "trajectory {traj} lane {lane}"
+                );
+            }
+        }
     }
 }
