@@ -62,6 +62,8 @@ struct Active {
     gm: bool,
     white: bool,
     rrw: bool,
+    /// Any constant error (bias, scale factor, misalignment, steady-state GM start).
+    constant: bool,
 }
 
 impl TriadErrors {
@@ -106,6 +108,10 @@ impl TriadErrors {
         a: Active,
         streams: &mut Streams,
     ) -> Vector3<f64> {
+        if !(a.gm || a.white || a.rrw || a.constant) {
+            // Nothing random and no constant error: the perfect sample passes unchanged.
+            return *truth;
+        }
         let mut out = truth + self.constant + self.gauss_markov + self.random_walk;
         if self.has_matrix {
             out += self.matrix * truth;
@@ -137,16 +143,21 @@ impl ImuErrors {
     /// Draws the run's random constants (turn-on bias, scale factor, misalignment and, if
     /// asked, the Gauss–Markov start values).
     pub fn new(cfg: &ModelConfig, streams: &mut Streams) -> Self {
-        let active = |s: &TriadSources| Active {
+        let gyro = TriadErrors::new(cfg, &cfg.gyro, &GYRO, streams);
+        let accel = TriadErrors::new(cfg, &cfg.accel, &ACCEL, streams);
+        let active = |s: &TriadSources, e: &TriadErrors| Active {
             gm: cfg.active(s.gm),
             white: cfg.active(s.white),
             rrw: cfg.active(s.rrw),
+            constant: e.has_matrix
+                || e.constant != Vector3::zeros()
+                || e.gauss_markov != Vector3::zeros(),
         };
         Self {
-            gyro: TriadErrors::new(cfg, &cfg.gyro, &GYRO, streams),
-            accel: TriadErrors::new(cfg, &cfg.accel, &ACCEL, streams),
-            gyro_active: active(&GYRO),
-            accel_active: active(&ACCEL),
+            gyro_active: active(&GYRO, &gyro),
+            accel_active: active(&ACCEL, &accel),
+            gyro,
+            accel,
         }
     }
 
