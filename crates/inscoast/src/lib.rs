@@ -9,6 +9,7 @@
 //! wraps. Parameters come from the one variable table, [`model_description`].
 
 pub mod attitude;
+pub mod campaign;
 pub mod config;
 pub mod covariance;
 pub mod earth;

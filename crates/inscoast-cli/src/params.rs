@@ -1,0 +1,102 @@
+//! Command-line parameters: `--set name=value` against the one variable table, `--only`
+//! source selections. Names, units and ranges all come from `model_description`; this
+//! module keeps no list of its own.
+
+use inscoast::campaign::Scenario;
+use inscoast::{Parameters, Source, SourceSet};
+use model_description::{Causality, VARIABLES, by_name, parse_value};
+
+/// Applies `name=value` assignments, in order, to the table's defaults. The error names the
+/// parameter, the value and the rule.
+pub fn parameters(sets: &[String]) -> Result<Parameters, String> {
+    let mut p = Parameters::default();
+    for s in sets {
+        let (name, text) = s.split_once('=').ok_or_else(|| {
+            format!("--set {s:?}: expected name=value (e.g. --set gyro_gm_tau_s=3)")
+        })?;
+        let name = name.trim();
+        let var = by_name(name).ok_or_else(|| {
+            format!("--set {name}: no parameter of that name (`inscoast params` lists them)")
+        })?;
+        if var.causality != Causality::Parameter {
+            return Err(format!(
+                "--set {name}: is an {}, not a parameter",
+                format!("{:?}", var.causality).to_lowercase()
+            ));
+        }
+        if name == "run_index" {
+            return Err(
+                "--set run_index: the campaign sets the run index of each run itself (0..runs)"
+                    .into(),
+            );
+        }
+        let value = parse_value(var, text).map_err(|e| e.to_string())?;
+        p.set(name, value).map_err(|e| e.to_string())?;
+    }
+    Ok(p)
+}
+
+/// Parses `--only a,b,...`: each item a scenario name (`gyros`, `accelerometers`, …) or a
+/// source name (`gyro_white`, …); the result is the union. `None` means every source.
+pub fn only(list: Option<&str>) -> Result<Scenario, String> {
+    let Some(list) = list else {
+        return Ok(Scenario::new("all", "all sources", SourceSet::ALL));
+    };
+    let mut set = SourceSet::NONE;
+    let mut names = Vec::new();
+    for item in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let sc = Scenario::by_name(item).ok_or_else(|| {
+            let known: Vec<_> = Scenario::study()
+                .into_iter()
+                .map(|s| s.name)
+                .chain(Source::ALL.iter().map(|s| s.name().to_string()))
+                .collect();
+            format!(
+                "--only {item}: unknown source (known: {})",
+                known.join(", ")
+            )
+        })?;
+        set = SourceSet(set.0 | sc.sources.0);
+        names.push(sc.name);
+    }
+    if names.is_empty() {
+        return Err("--only: empty list of sources".into());
+    }
+    let name = names.join("+");
+    Ok(Scenario::new(&name, &name, set))
+}
+
+/// The parameter rows of the table: name, unit, default, description (for `inscoast params`).
+pub fn table() -> String {
+    let mut out = String::new();
+    for v in VARIABLES
+        .iter()
+        .filter(|v| v.causality == Causality::Parameter)
+    {
+        let start = v.start.map(|s| s.to_string()).unwrap_or_default();
+        let unit = if v.unit.is_empty() { "-" } else { v.unit };
+        out.push_str(&format!(
+            "{:<28} {:<10} {:>12}  {}\n",
+            v.name, unit, start, v.description
+        ));
+    }
+    out
+}
+
+/// Every parameter's value, for reports.
+pub fn as_json(p: &Parameters) -> serde_json::Value {
+    let mut m = serde_json::Map::new();
+    for v in VARIABLES
+        .iter()
+        .filter(|v| v.causality == Causality::Parameter)
+    {
+        let val = match p.get(v.name) {
+            Some(model_description::Value::Real(x)) => serde_json::json!(x),
+            Some(model_description::Value::Integer(i)) => serde_json::json!(i),
+            Some(model_description::Value::Boolean(b)) => serde_json::json!(b),
+            None => serde_json::Value::Null,
+        };
+        m.insert(v.name.to_string(), val);
+    }
+    serde_json::Value::Object(m)
+}

@@ -1,0 +1,437 @@
+//! Reports of campaign results: the printed tables, `summary.json` and the CSV time series.
+//! Numbers are taken from the engine's streamed statistics only.
+
+use crate::study;
+use inscoast::campaign::{Axis, CampaignStats, Component, Crossing, Scenario, TimeStats};
+use inscoast::stats::{JarqueBera, Moments};
+use inscoast::{ModelConfig, Source};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::sync::Arc;
+
+/// Significance level of the printed Jarque–Bera decisions.
+pub const JB_ALPHA: f64 = 0.05;
+
+/// Percentiles of the bands (CSV, figures).
+pub const BANDS: [f64; 3] = [0.05, 0.5, 0.95];
+
+/// One scenario's configuration and statistics.
+pub struct ScenarioResult {
+    pub scenario: Scenario,
+    pub cfg: Arc<ModelConfig>,
+    pub stats: CampaignStats,
+}
+
+#[derive(Serialize)]
+pub struct Distribution {
+    pub mean_m: f64,
+    pub rms_m: f64,
+    pub std_m: f64,
+    pub min_m: f64,
+    pub max_m: f64,
+    /// 5 %, 50 %, 95 % percentiles from the log-binned histogram (≤ 3.1 % bin width).
+    pub p05_m: f64,
+    pub p50_m: f64,
+    pub p95_m: f64,
+}
+
+#[derive(Serialize)]
+pub struct Signed {
+    pub mean_m: f64,
+    pub std_m: f64,
+    pub rms_m: f64,
+    pub min_m: f64,
+    pub max_m: f64,
+}
+
+#[derive(Serialize)]
+pub struct JbReport {
+    pub statistic: f64,
+    pub p_value: f64,
+    pub reject_at_5_percent: bool,
+    pub statistic_urzua: f64,
+    pub p_value_urzua: f64,
+    pub skewness: f64,
+    pub kurtosis: f64,
+}
+
+#[derive(Serialize)]
+pub struct CrossingReport {
+    pub axis: &'static str,
+    pub limit_m: f64,
+    /// Time (s) at which the first run exceeded the limit; `null`: never.
+    pub first_time_s: Option<f64>,
+    pub first_run: Option<u64>,
+    pub runs_crossed: u64,
+}
+
+#[derive(Serialize)]
+pub struct StudyReport {
+    pub mean_h_m: Option<f64>,
+    pub max_h_m: Option<f64>,
+    pub note: &'static str,
+}
+
+#[derive(Serialize)]
+pub struct ScenarioSummary {
+    pub name: String,
+    pub label: String,
+    /// Sources switched on in this scenario that also have a non-zero magnitude.
+    pub active_sources: Vec<&'static str>,
+    pub runs: u64,
+    pub final_time_s: f64,
+    pub horizontal_final: Distribution,
+    /// |down error| at the final time.
+    pub vertical_final: Distribution,
+    pub north_final: Signed,
+    pub east_final: Signed,
+    pub down_final: Signed,
+    pub jarque_bera_final: [(&'static str, JbReport); 3],
+    pub crossings: Vec<CrossingReport>,
+    /// The study's numbers for this scenario (PAPER.md).
+    pub study: Option<StudyReport>,
+}
+
+fn distribution(t: &TimeStats, c: Component) -> Distribution {
+    let m = t.get(c);
+    let q = |p| match c {
+        Component::Vertical => t.vertical_quantile_m(p),
+        _ => t.horizontal_quantile_m(p),
+    };
+    Distribution {
+        mean_m: m.mean,
+        rms_m: m.rms(),
+        std_m: m.std_dev(),
+        min_m: m.min,
+        max_m: m.max,
+        p05_m: q(0.05),
+        p50_m: q(0.5),
+        p95_m: q(0.95),
+    }
+}
+
+fn signed(m: &Moments) -> Signed {
+    Signed {
+        mean_m: m.mean,
+        std_m: m.std_dev(),
+        rms_m: m.rms(),
+        min_m: m.min,
+        max_m: m.max,
+    }
+}
+
+fn jb(j: &JarqueBera) -> JbReport {
+    JbReport {
+        statistic: j.statistic,
+        p_value: j.p_value,
+        reject_at_5_percent: j.rejects(JB_ALPHA),
+        statistic_urzua: j.statistic_urzua,
+        p_value_urzua: j.p_value_urzua,
+        skewness: j.skewness,
+        kurtosis: j.kurtosis,
+    }
+}
+
+fn crossing(c: &Crossing) -> CrossingReport {
+    CrossingReport {
+        axis: match c.axis {
+            Axis::Horizontal => "horizontal",
+            Axis::Vertical => "vertical",
+        },
+        limit_m: c.limit_m,
+        first_time_s: c.first_time_s(),
+        first_run: c.first_run(),
+        runs_crossed: c.runs_crossed,
+    }
+}
+
+impl ScenarioResult {
+    pub fn summary(&self) -> ScenarioSummary {
+        let st = &self.stats;
+        let f = st.final_stats();
+        let [n, e, d] = st.final_jarque_bera();
+        ScenarioSummary {
+            name: self.scenario.name.clone(),
+            label: self.scenario.label.clone(),
+            active_sources: self
+                .scenario
+                .sources
+                .iter()
+                .filter(|s| self.cfg.active(*s))
+                .map(Source::name)
+                .collect(),
+            runs: st.runs,
+            final_time_s: st.final_time_s(),
+            horizontal_final: distribution(f, Component::Horizontal),
+            vertical_final: distribution(f, Component::Vertical),
+            north_final: signed(f.get(Component::North)),
+            east_final: signed(f.get(Component::East)),
+            down_final: signed(f.get(Component::Down)),
+            jarque_bera_final: [("north", jb(&n)), ("east", jb(&e)), ("down", jb(&d))],
+            crossings: st.crossings.iter().map(crossing).collect(),
+            study: study::row(&self.scenario.name).map(|r| StudyReport {
+                mean_h_m: r.mean_h_m,
+                max_h_m: r.max_h_m,
+                note: r.note,
+            }),
+        }
+    }
+
+    /// CSV time series: per output time, horizontal and vertical (|D|) mean, RMS, 5/50/95 %
+    /// percentiles and max, and the signed N/E/D mean and σ.
+    pub fn csv(&self) -> String {
+        let mut s = String::from(
+            "time_s,h_mean_m,h_rms_m,h_p05_m,h_p50_m,h_p95_m,h_max_m,\
+             v_mean_m,v_rms_m,v_p05_m,v_p50_m,v_p95_m,v_max_m,\
+             n_mean_m,n_std_m,e_mean_m,e_std_m,d_mean_m,d_std_m\n",
+        );
+        for t in &self.stats.series {
+            let h = t.get(Component::Horizontal);
+            let v = t.get(Component::Vertical);
+            let mut row = vec![t.time_s, h.mean, h.rms()];
+            row.extend(BANDS.map(|p| t.horizontal_quantile_m(p)));
+            row.extend([h.max, v.mean, v.rms()]);
+            row.extend(BANDS.map(|p| t.vertical_quantile_m(p)));
+            row.push(v.max);
+            for c in [Component::North, Component::East, Component::Down] {
+                let m = t.get(c);
+                row.extend([m.mean, m.std_dev()]);
+            }
+            let cells: Vec<String> = row
+                .iter()
+                .map(|x| {
+                    if x.is_nan() {
+                        String::new()
+                    } else {
+                        format!("{x}")
+                    }
+                })
+                .collect();
+            s.push_str(&cells.join(","));
+            s.push('\n');
+        }
+        s
+    }
+}
+
+fn opt(x: Option<f64>, digits: usize) -> String {
+    x.map_or("—".into(), |v| format!("{v:.digits$}"))
+}
+
+fn first(c: &Crossing) -> String {
+    match (c.first_time_s(), c.first_run()) {
+        (Some(t), Some(r)) => format!("{t:.2} s (run {r})"),
+        _ => "never".into(),
+    }
+}
+
+/// The side-by-side tables of `inscoast reproduce`.
+pub fn tables(results: &[ScenarioResult]) -> String {
+    let mut o = String::new();
+    let t = results.first().map_or(0.0, |r| r.stats.final_time_s());
+    let _ = writeln!(
+        o,
+        "Horizontal error at {t} s (m) — study (PAPER.md) vs inscoast"
+    );
+    let _ = writeln!(
+        o,
+        "{:<18} {:>10} {:>10} {:>10} {:>10} {:>9} {:>9} {:>9}",
+        "scenario", "study mean", "mean", "study max", "max", "min", "p50", "p95"
+    );
+    for r in results {
+        let f = r.stats.final_stats();
+        let h = f.get(Component::Horizontal);
+        let row = study::row(&r.scenario.name);
+        let _ = writeln!(
+            o,
+            "{:<18} {:>10} {:>10.3} {:>10} {:>10.3} {:>9.3} {:>9.3} {:>9.3}",
+            r.scenario.label,
+            opt(row.and_then(|r| r.mean_h_m), 2),
+            h.mean,
+            opt(row.and_then(|r| r.max_h_m), 2),
+            h.max,
+            h.min,
+            f.horizontal_quantile_m(0.5),
+            f.horizontal_quantile_m(0.95),
+        );
+        if let Some(r) = row.filter(|r| !r.note.is_empty()) {
+            let _ = writeln!(o, "{:<18}   study: {}", "", r.note);
+        }
+    }
+    let _ = writeln!(o);
+    let hl: Vec<&Crossing> = results
+        .first()
+        .map(|r| {
+            r.stats
+                .crossings
+                .iter()
+                .filter(|c| c.axis == Axis::Horizontal)
+                .collect()
+        })
+        .unwrap_or_default();
+    let _ = write!(
+        o,
+        "Vertical error |D| at {t} s (m), first crossing of each alert limit over all runs\n{:<18} {:>8} {:>8} {:>8}",
+        "scenario", "mean|D|", "rms D", "max|D|"
+    );
+    for c in &hl {
+        let _ = write!(o, " {:>20}", format!("first h > {} m", c.limit_m));
+    }
+    let vl: Vec<&Crossing> = results
+        .first()
+        .map(|r| {
+            r.stats
+                .crossings
+                .iter()
+                .filter(|c| c.axis == Axis::Vertical)
+                .collect()
+        })
+        .unwrap_or_default();
+    for c in &vl {
+        let _ = write!(o, " {:>18}", format!("runs |D| > {} m", c.limit_m));
+    }
+    let _ = writeln!(o);
+    for r in results {
+        let f = r.stats.final_stats();
+        let v = f.get(Component::Vertical);
+        let d = f.get(Component::Down);
+        let _ = write!(
+            o,
+            "{:<18} {:>8.3} {:>8.3} {:>8.3}",
+            r.scenario.label,
+            v.mean,
+            d.rms(),
+            v.max
+        );
+        for c in r
+            .stats
+            .crossings
+            .iter()
+            .filter(|c| c.axis == Axis::Horizontal)
+        {
+            let _ = write!(o, " {:>20}", first(c));
+        }
+        for c in r
+            .stats
+            .crossings
+            .iter()
+            .filter(|c| c.axis == Axis::Vertical)
+        {
+            let s = if c.runs_crossed == 0 {
+                "no".to_string()
+            } else {
+                format!(
+                    "yes: {} (first {:.2} s)",
+                    c.runs_crossed,
+                    c.first_time_s().unwrap_or(f64::NAN)
+                )
+            };
+            let _ = write!(o, " {s:>18}");
+        }
+        let _ = writeln!(o);
+    }
+    let _ = writeln!(o);
+    let _ = writeln!(
+        o,
+        "Jarque–Bera of the signed errors at {t} s (χ²(2); reject normality at 5 % if p < {JB_ALPHA})"
+    );
+    let _ = writeln!(
+        o,
+        "{:<18} {:>26} {:>26} {:>26}",
+        "scenario", "north: JB  p  reject", "east: JB  p  reject", "down: JB  p  reject"
+    );
+    for r in results {
+        let _ = write!(o, "{:<18}", r.scenario.label);
+        for j in r.stats.final_jarque_bera() {
+            let cell = format!(
+                "{:.2}  {:.3}  {}",
+                j.statistic,
+                j.p_value,
+                if j.rejects(JB_ALPHA) { "yes" } else { "no" }
+            );
+            let _ = write!(o, " {cell:>26}");
+        }
+        let _ = writeln!(o);
+    }
+    o
+}
+
+/// The time table of `inscoast campaign`: about `rows` evenly spaced output times.
+pub fn time_table(r: &ScenarioResult, rows: usize) -> String {
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "{:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}",
+        "t (s)", "h mean", "h rms", "h p50", "h p95", "h max", "|D| mean", "|D| max"
+    );
+    let s = &r.stats.series;
+    let step = (s.len() / rows.max(1)).max(1);
+    let mut idx: Vec<usize> = (0..s.len()).step_by(step).collect();
+    if *idx.last().unwrap_or(&0) != s.len() - 1 {
+        idx.push(s.len() - 1);
+    }
+    for i in idx {
+        let t = &s[i];
+        let h = t.get(Component::Horizontal);
+        let v = t.get(Component::Vertical);
+        let _ = writeln!(
+            o,
+            "{:>8.2} {:>10.4} {:>10.4} {:>10.4} {:>10.4} {:>10.4} {:>10.4} {:>10.4}",
+            t.time_s,
+            h.mean,
+            h.rms(),
+            t.horizontal_quantile_m(0.5),
+            t.horizontal_quantile_m(0.95),
+            h.max,
+            v.mean,
+            v.max
+        );
+    }
+    o
+}
+
+/// Final-time details of one scenario (for `inscoast campaign`).
+pub fn final_details(r: &ScenarioResult) -> String {
+    let mut o = String::new();
+    let st = &r.stats;
+    let f = st.final_stats();
+    for (name, c, j) in [
+        ("north", Component::North, 0),
+        ("east", Component::East, 1),
+        ("down", Component::Down, 2),
+    ] {
+        let m = f.get(c);
+        let jb = st.final_jarque_bera()[j];
+        let _ = writeln!(
+            o,
+            "{name:<6} error at {:.2} s: mean {:+.4} m, σ {:.4} m, min {:+.4} m, max {:+.4} m; Jarque–Bera {:.2}, p = {:.3} ({} at 5 %)",
+            st.final_time_s(),
+            m.mean,
+            m.std_dev(),
+            m.min,
+            m.max,
+            jb.statistic,
+            jb.p_value,
+            if jb.rejects(JB_ALPHA) {
+                "normality rejected"
+            } else {
+                "not rejected"
+            }
+        );
+    }
+    for c in &st.crossings {
+        let what = match c.axis {
+            Axis::Horizontal => "horizontal",
+            Axis::Vertical => "vertical |D|",
+        };
+        let _ = writeln!(
+            o,
+            "{what} > {} m: first crossing {}, {} of {} runs cross",
+            c.limit_m,
+            first(c),
+            c.runs_crossed,
+            st.runs
+        );
+    }
+    o
+}
