@@ -96,7 +96,7 @@ struct Common {
 #[derive(Args)]
 struct ReproduceArgs {
     /// Monte Carlo runs per scenario (the study: 1000).
-    #[arg(long, default_value_t = study::RUNS, value_name = "N", value_parser = runs_parser)]
+    #[arg(long, default_value_t = study::RUNS, value_name = "N", value_parser = runs_parser, allow_negative_numbers = true)]
     runs: u64,
     /// Directory for summary.json, timeseries_<scenario>.csv and the figures (created if
     /// missing; its parent must exist). Without it only the tables are printed.
@@ -106,10 +106,10 @@ struct ReproduceArgs {
     #[arg(long)]
     no_figures: bool,
     /// Coasting time per run (s); the study: 20.
-    #[arg(long, default_value_t = study::DURATION_S, value_name = "T", value_parser = seconds_parser)]
+    #[arg(long, default_value_t = study::DURATION_S, value_name = "T", value_parser = seconds_parser, allow_negative_numbers = true)]
     duration_s: f64,
     /// Interval of the time series (s), rounded to whole IMU samples.
-    #[arg(long, default_value_t = inscoast::campaign::DEFAULT_OUTPUT_INTERVAL_S, value_name = "DT", value_parser = seconds_parser)]
+    #[arg(long, default_value_t = inscoast::campaign::DEFAULT_OUTPUT_INTERVAL_S, value_name = "DT", value_parser = seconds_parser, allow_negative_numbers = true)]
     output_interval_s: f64,
     #[command(flatten)]
     common: Common,
@@ -118,10 +118,10 @@ struct ReproduceArgs {
 #[derive(Args)]
 struct CampaignArgs {
     /// Monte Carlo runs (run indices 0..N).
-    #[arg(long, default_value_t = study::RUNS, value_name = "N", value_parser = runs_parser)]
+    #[arg(long, default_value_t = study::RUNS, value_name = "N", value_parser = runs_parser, allow_negative_numbers = true)]
     runs: u64,
     /// Coasting time per run (s).
-    #[arg(long, default_value_t = study::DURATION_S, value_name = "T", value_parser = seconds_parser)]
+    #[arg(long, default_value_t = study::DURATION_S, value_name = "T", value_parser = seconds_parser, allow_negative_numbers = true)]
     duration_s: f64,
     /// Only these sources, comma-separated: scenario names (init_velocity, accelerometers,
     /// init_attitude, gyros, init_position) or source names (gyro_white, accel_turn_on, …).
@@ -136,7 +136,7 @@ struct CampaignArgs {
     #[arg(long, value_name = "FILE")]
     dump_final: Option<PathBuf>,
     /// Interval of the time series (s), rounded to whole IMU samples.
-    #[arg(long, default_value_t = inscoast::campaign::DEFAULT_OUTPUT_INTERVAL_S, value_name = "DT", value_parser = seconds_parser)]
+    #[arg(long, default_value_t = inscoast::campaign::DEFAULT_OUTPUT_INTERVAL_S, value_name = "DT", value_parser = seconds_parser, allow_negative_numbers = true)]
     output_interval_s: f64,
     #[command(flatten)]
     common: Common,
@@ -145,7 +145,7 @@ struct CampaignArgs {
 #[derive(Args)]
 struct CalibrateArgs {
     /// Monte Carlo runs per campaign (the study: 1000).
-    #[arg(long, default_value_t = study::RUNS, value_name = "N", value_parser = runs_parser)]
+    #[arg(long, default_value_t = study::RUNS, value_name = "N", value_parser = runs_parser, allow_negative_numbers = true)]
     runs: u64,
     /// Also write the fit as JSON to this file.
     #[arg(long, value_name = "FILE")]
@@ -157,7 +157,7 @@ struct CalibrateArgs {
 #[derive(Args)]
 struct CovarianceArgs {
     /// Coasting time (s).
-    #[arg(long, default_value_t = study::DURATION_S, value_name = "T", value_parser = seconds_parser)]
+    #[arg(long, default_value_t = study::DURATION_S, value_name = "T", value_parser = seconds_parser, allow_negative_numbers = true)]
     duration_s: f64,
     #[command(flatten)]
     common: Common,

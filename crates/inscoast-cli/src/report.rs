@@ -424,13 +424,14 @@ pub fn final_details(r: &ScenarioResult) -> String {
             Axis::Horizontal => "horizontal",
             Axis::Vertical => "vertical |D|",
         };
+        let when = match (c.first_time_s(), c.first_run()) {
+            (Some(t), Some(r)) => format!("first crossed at {t:.2} s by run {r}"),
+            _ => "never crossed".to_string(),
+        };
         let _ = writeln!(
             o,
-            "{what} > {} m: first crossing {}, {} of {} runs cross",
-            c.limit_m,
-            first(c),
-            c.runs_crossed,
-            st.runs
+            "{what} > {} m: {when}; {} of {} runs cross",
+            c.limit_m, c.runs_crossed, st.runs
         );
     }
     o

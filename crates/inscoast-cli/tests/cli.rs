@@ -1,0 +1,335 @@
+//! The `inscoast` binary end to end: bad input is answered with one line naming the problem,
+//! a non-zero exit code and no files; good input writes complete outputs with no staging
+//! leftovers; the numbers do not depend on `--threads`; run i of the CLI is the library's
+//! run i (which is the FMU's `run_index = i`).
+
+use inscoast::{ModelConfig, Parameters, Run};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::Arc;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_inscoast"))
+}
+
+/// A fresh, empty scratch directory for one test.
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("inscoast-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn entries(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("binary runs")
+}
+
+/// Asserts a failure with exactly one line on stderr that contains every `needles`.
+fn assert_one_line_error(out: &Output, needles: &[&str]) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success(),
+        "expected failure, got success; stderr: {err}"
+    );
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err:?}");
+    for n in needles {
+        assert!(err.contains(n), "{err:?} does not name {n:?}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn unknown_parameter_is_named_and_nothing_is_written() {
+    let d = scratch("unknown");
+    let out_dir = d.join("out");
+    let dump = d.join("final.json");
+    let o = run(&[
+        "campaign",
+        "--runs",
+        "2",
+        "--duration-s",
+        "0.1",
+        "--set",
+        "gyro_tau=3",
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--dump-final",
+        dump.to_str().unwrap(),
+    ]);
+    assert_one_line_error(&o, &["gyro_tau", "no parameter"]);
+    assert!(entries(&d).is_empty(), "left behind: {:?}", entries(&d));
+}
+
+#[test]
+fn negative_sigma_is_named_with_its_rule() {
+    let d = scratch("negative");
+    let out_dir = d.join("out");
+    for cmd in ["campaign", "reproduce"] {
+        let o = run(&[
+            cmd,
+            "--runs",
+            "2",
+            "--set",
+            "gyro_white_dps=-0.05",
+            "--out",
+            out_dir.to_str().unwrap(),
+        ]);
+        assert_one_line_error(&o, &["gyro_white_dps", "-0.05", ">= 0"]);
+    }
+    let o = run(&["campaign", "--runs", "2", "--set", "init_pos_sigma_m=abc"]);
+    assert_one_line_error(&o, &["init_pos_sigma_m", "real number"]);
+    assert!(entries(&d).is_empty(), "left behind: {:?}", entries(&d));
+}
+
+#[test]
+fn zero_runs_and_other_bad_numbers_are_refused() {
+    let d = scratch("zero");
+    let out_dir = d.join("out");
+    let o = run(&[
+        "reproduce",
+        "--runs",
+        "0",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_one_line_error(&o, &["--runs", "at least 1"]);
+    let o = run(&["campaign", "--runs", "0"]);
+    assert_one_line_error(&o, &["--runs"]);
+    let o = run(&["campaign", "--runs", "3", "--duration-s", "-1"]);
+    assert_one_line_error(&o, &["--duration-s", "> 0"]);
+    let o = run(&["campaign", "--runs", "3", "--threads", "0"]);
+    assert_one_line_error(&o, &["--threads"]);
+    let o = run(&["campaign", "--runs", "3", "--duration-s", "0.001"]);
+    assert_one_line_error(&o, &["duration_s", "shorter than one IMU sample"]);
+    let o = run(&["campaign", "--runs", "3", "--set", "run_index=4"]);
+    assert_one_line_error(&o, &["run_index"]);
+    let o = run(&["campaign", "--runs", "3", "--only", "gyros,wheels"]);
+    assert_one_line_error(&o, &["--only", "wheels"]);
+    let o = run(&["campaign", "--bogus"]);
+    assert_one_line_error(&o, &["--bogus"]);
+    assert!(entries(&d).is_empty(), "left behind: {:?}", entries(&d));
+}
+
+#[test]
+fn unwritable_destinations_fail_before_any_work() {
+    let d = scratch("unwritable");
+    // A regular file where a directory is needed: no user, not even root, can write below it.
+    let file = d.join("plain-file");
+    std::fs::write(&file, b"x").unwrap();
+    let below = file.join("out");
+    let o = run(&[
+        "reproduce",
+        "--runs",
+        "2",
+        "--duration-s",
+        "0.1",
+        "--out",
+        below.to_str().unwrap(),
+    ]);
+    assert_one_line_error(&o, &["--out", "cannot write"]);
+    let o = run(&[
+        "campaign",
+        "--runs",
+        "2",
+        "--duration-s",
+        "0.1",
+        "--dump-final",
+        below.to_str().unwrap(),
+    ]);
+    assert_one_line_error(&o, &["--dump-final", "cannot write"]);
+    let o = run(&[
+        "reproduce",
+        "--runs",
+        "2",
+        "--duration-s",
+        "0.1",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    assert_one_line_error(&o, &["--out", "not a directory"]);
+    let missing_parent = d.join("no").join("such").join("dir");
+    let o = run(&[
+        "campaign",
+        "--runs",
+        "2",
+        "--duration-s",
+        "0.1",
+        "--out",
+        missing_parent.to_str().unwrap(),
+    ]);
+    assert_one_line_error(&o, &["--out"]);
+    assert_eq!(entries(&d), vec!["plain-file".to_string()]);
+}
+
+#[test]
+fn campaign_writes_complete_outputs_and_matches_the_library_run_by_run() {
+    let d = scratch("good");
+    let out_dir = d.join("out");
+    let dump = d.join("final.json");
+    let o = run(&[
+        "campaign",
+        "--runs",
+        "20",
+        "--duration-s",
+        "1",
+        "--seed",
+        "7",
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--dump-final",
+        dump.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        entries(&d),
+        vec!["final.json".to_string(), "out".to_string()]
+    );
+    assert_eq!(
+        entries(&out_dir),
+        vec!["summary.json".to_string(), "timeseries.csv".to_string()]
+    );
+    let csv = std::fs::read_to_string(out_dir.join("timeseries.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 11, "header + t = 0, 0.1, …, 1 s");
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&dump).unwrap()).unwrap();
+    let runs = doc["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 20);
+    let mut p = Parameters::default();
+    p.seed = 7;
+    let cfg = Arc::new(ModelConfig::new(&p).unwrap());
+    for (i, r) in runs.iter().enumerate() {
+        let mut run = Run::new(cfg.clone(), i as u64);
+        run.step_n(100);
+        let e = run.errors().pos_ned_m;
+        assert_eq!(r["run_index"].as_u64(), Some(i as u64));
+        assert_eq!(r["pos_err_n_m"].as_f64(), Some(e.x), "run {i}");
+        assert_eq!(r["pos_err_e_m"].as_f64(), Some(e.y), "run {i}");
+        assert_eq!(r["pos_err_d_m"].as_f64(), Some(e.z), "run {i}");
+    }
+    // Writing into an existing directory replaces the files and leaves no staging directory.
+    let o = run(&[
+        "campaign",
+        "--runs",
+        "5",
+        "--duration-s",
+        "0.5",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        entries(&out_dir),
+        vec!["summary.json".to_string(), "timeseries.csv".to_string()]
+    );
+    assert_eq!(
+        std::fs::read_to_string(out_dir.join("timeseries.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        1 + 6
+    );
+}
+
+#[test]
+fn thread_count_does_not_change_the_summary() {
+    let d = scratch("threads");
+    let summary = |threads: &str| -> serde_json::Value {
+        let dir = d.join(format!("t{threads}"));
+        let o = run(&[
+            "campaign",
+            "--runs",
+            "40",
+            "--duration-s",
+            "2",
+            "--threads",
+            threads,
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let mut v: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+        // What legitimately differs between the two invocations.
+        for k in ["threads", "compute_time_s", "command"] {
+            v.as_object_mut().unwrap().remove(k);
+        }
+        v
+    };
+    let one = summary("1");
+    assert_eq!(one, summary("2"));
+    assert_eq!(one, summary("4"));
+}
+
+#[test]
+fn reproduce_writes_summary_csv_and_figures() {
+    let d = scratch("reproduce");
+    let out_dir = d.join("out");
+    let o = run(&[
+        "reproduce",
+        "--runs",
+        "24",
+        "--duration-s",
+        "2",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    for needle in [
+        "initial velocity",
+        "gyros",
+        "Jarque–Bera",
+        "first h > 15.3 m",
+        "13.10",
+        "38.30",
+    ] {
+        assert!(stdout.contains(needle), "table lacks {needle:?}:\n{stdout}");
+    }
+    let files = entries(&out_dir);
+    for f in [
+        "summary.json",
+        "timeseries_all.csv",
+        "timeseries_gyros.csv",
+        "runs_all.png",
+        "hist_ned_gyros.png",
+        "hist_ned_gyros.svg",
+        "attitude_vs_gyro.png",
+        "horizontal_by_source.png",
+    ] {
+        assert!(files.contains(&f.to_string()), "{f} missing from {files:?}");
+    }
+    assert!(
+        !files.iter().any(|f| f.starts_with('.')),
+        "staging left: {files:?}"
+    );
+    let png = std::fs::read(out_dir.join("runs_all.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out_dir.join("summary.json")).unwrap()).unwrap();
+    let sc = s["scenarios"].as_array().unwrap();
+    assert_eq!(sc.len(), 6);
+    assert_eq!(sc[4]["name"], "gyros");
+    assert_eq!(sc[4]["study"]["mean_h_m"], 13.1);
+    assert_eq!(sc[0]["runs"], 24);
+}
+
+#[test]
+fn help_explains_units() {
+    let o = run(&["campaign", "--help"]);
+    assert!(o.status.success());
+    let h = String::from_utf8_lossy(&o.stdout);
+    for needle in ["(s)", "--set", "NAME=VALUE", "--only", "--dump-final"] {
+        assert!(h.contains(needle), "help lacks {needle:?}");
+    }
+    let o = run(&["params"]);
+    let t = String::from_utf8_lossy(&o.stdout);
+    assert!(t.contains("gyro_gm_tau_s") && t.contains("deg/s"), "{t}");
+}
