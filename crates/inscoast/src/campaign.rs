@@ -21,7 +21,7 @@
 use crate::config::{ModelConfig, Trajectory};
 use crate::earth::{meridian_radius_m, transverse_radius_m};
 use crate::mechanization::NavState;
-use crate::run::Run;
+use crate::run::{BATCH_LANES, RunBatch};
 use crate::source::{Source, SourceSet};
 use crate::stats::{JarqueBera, Moments, jarque_bera_moments};
 use model_description::ValueError;
@@ -471,17 +471,16 @@ impl Scales {
 }
 
 impl Gauge {
-    fn new(cfg: &ModelConfig, run: &Run) -> Self {
-        let fixed = matches!(cfg.trajectory, Trajectory::Stationary)
-            .then(|| Scales::of(run.truth().state()));
+    fn new(cfg: &ModelConfig, truth: &NavState) -> Self {
+        let fixed = matches!(cfg.trajectory, Trajectory::Stationary).then(|| Scales::of(truth));
         Self { fixed }
     }
 
     #[inline]
-    fn error(&self, run: &Run) -> [f64; 3] {
+    fn error(&self, truth: &NavState, ins: &NavState) -> [f64; 3] {
         match &self.fixed {
-            Some(s) => s.error(run.ins()),
-            None => Scales::of(run.truth().state()).error(run.ins()),
+            Some(s) => s.error(ins),
+            None => Scales::of(truth).error(ins),
         }
     }
 }
@@ -535,6 +534,17 @@ struct Plan<'a> {
     template: Vec<Crossing>,
 }
 
+/// What one run of a chunk tracks while it is stepped.
+struct Lane {
+    run: u64,
+    hl: Limits,
+    vl: Limits,
+    record: bool,
+    rec_h: Vec<f64>,
+    rec_d: Vec<f64>,
+    e: [f64; 3],
+}
+
 impl Plan<'_> {
     fn run_chunk(&self, chunk: u64, progress: &(dyn Fn(u64) + Sync)) -> ChunkStats {
         let n_out = self.out.len();
@@ -542,65 +552,89 @@ impl Plan<'_> {
         let last = (first + CHUNK_RUNS).min(self.spec.runs);
         let mut st = ChunkStats {
             moments: vec![[Moments::new(); N_COMPONENTS]; n_out],
-            bins: Vec::with_capacity((last - first) as usize * n_out * 2),
+            bins: vec![0; (last - first) as usize * n_out * 2],
             crossings: self.template.clone(),
             recorded: Recorded::default(),
         };
         let n_h = self.spec.horizontal_limits_m.len();
-        for r in first..last {
-            let mut run = Run::new(self.cfg.clone(), r);
-            let gauge = Gauge::new(self.cfg, &run);
-            let mut hl = Limits::new(&self.spec.horizontal_limits_m, 0);
-            let mut vl = Limits::new(&self.spec.vertical_limits_m, n_h);
-            let record = r < self.spec.record_trajectories;
-            let (mut rec_h, mut rec_d) = if record {
-                (Vec::with_capacity(n_out), Vec::with_capacity(n_out))
-            } else {
-                (Vec::new(), Vec::new())
-            };
+        // Runs go through the model four at a time in SIMD lanes (RunBatch: bit-identical to
+        // Run); a short last group repeats its last run in the spare lanes, which are ignored.
+        let mut g0 = first;
+        while g0 < last {
+            let n_lanes = ((last - g0) as usize).min(BATCH_LANES);
+            let idx: [u64; BATCH_LANES] = std::array::from_fn(|i| g0 + i.min(n_lanes - 1) as u64);
+            let mut batch = RunBatch::new(self.cfg.clone(), idx);
+            let gauge = Gauge::new(self.cfg, batch.truth().state());
+            let mut lanes: Vec<Lane> = (0..n_lanes)
+                .map(|i| {
+                    let r = idx[i];
+                    let record = r < self.spec.record_trajectories;
+                    let cap = if record { n_out } else { 0 };
+                    Lane {
+                        run: r,
+                        hl: Limits::new(&self.spec.horizontal_limits_m, 0),
+                        vl: Limits::new(&self.spec.vertical_limits_m, n_h),
+                        record,
+                        rec_h: Vec::with_capacity(cap),
+                        rec_d: Vec::with_capacity(cap),
+                        e: gauge.error(batch.truth().state(), &batch.ins(i)),
+                    }
+                })
+                .collect();
             let mut k = 0u64;
-            let mut e = gauge.error(&run);
             for (j, &target) in self.out.iter().enumerate() {
                 while k < target {
-                    run.step();
+                    batch.step();
                     k += 1;
-                    e = gauge.error(&run);
-                    let crossings = &mut st.crossings;
-                    let mut hit = |idx: usize| {
-                        let c = &mut crossings[idx];
-                        c.runs_crossed += 1;
-                        if c.first.is_none_or(|f| (k, r) < f) {
-                            c.first = Some((k, r));
-                        }
-                    };
-                    let (n, ea, d) = (e[0], e[1], e[2]);
-                    hl.check(n * n + ea * ea, || n.hypot(ea), &mut hit);
-                    vl.check(d * d, || d.abs(), &mut hit);
+                    let truth = batch.truth().state();
+                    for (i, lane) in lanes.iter_mut().enumerate() {
+                        let e = gauge.error(truth, &batch.ins_position(i));
+                        lane.e = e;
+                        let r = lane.run;
+                        let crossings = &mut st.crossings;
+                        let mut hit = |idx: usize| {
+                            let c = &mut crossings[idx];
+                            c.runs_crossed += 1;
+                            if c.first.is_none_or(|f| (k, r) < f) {
+                                c.first = Some((k, r));
+                            }
+                        };
+                        let (n, ea, d) = (e[0], e[1], e[2]);
+                        lane.hl.check(n * n + ea * ea, || n.hypot(ea), &mut hit);
+                        lane.vl.check(d * d, || d.abs(), &mut hit);
+                    }
                 }
-                let h = e[0].hypot(e[1]);
-                let v = e[2].abs();
-                let m = &mut st.moments[j];
-                m[Component::North as usize].push(e[0]);
-                m[Component::East as usize].push(e[1]);
-                m[Component::Down as usize].push(e[2]);
-                m[Component::Horizontal as usize].push(h);
-                m[Component::Vertical as usize].push(v);
-                st.bins.push(LogHistogram::bin(h) as u16);
-                st.bins.push(LogHistogram::bin(v) as u16);
-                if record {
-                    rec_h.push(h);
-                    rec_d.push(e[2]);
+                for lane in lanes.iter_mut() {
+                    let e = lane.e;
+                    let h = e[0].hypot(e[1]);
+                    let v = e[2].abs();
+                    let m = &mut st.moments[j];
+                    m[Component::North as usize].push(e[0]);
+                    m[Component::East as usize].push(e[1]);
+                    m[Component::Down as usize].push(e[2]);
+                    m[Component::Horizontal as usize].push(h);
+                    m[Component::Vertical as usize].push(v);
+                    let at = ((lane.run - first) as usize * n_out + j) * 2;
+                    st.bins[at] = LogHistogram::bin(h) as u16;
+                    st.bins[at + 1] = LogHistogram::bin(v) as u16;
+                    if lane.record {
+                        lane.rec_h.push(h);
+                        lane.rec_d.push(e[2]);
+                    }
                 }
             }
-            if record {
-                st.recorded.runs.push(r);
-                st.recorded.horizontal_m.push(rec_h);
-                st.recorded.down_m.push(rec_d);
+            for lane in lanes {
+                if lane.record {
+                    st.recorded.runs.push(lane.run);
+                    st.recorded.horizontal_m.push(lane.rec_h);
+                    st.recorded.down_m.push(lane.rec_d);
+                }
+                if lane.run < self.spec.record_finals {
+                    st.recorded.finals_ned_m.push(lane.e);
+                }
+                progress(1);
             }
-            if r < self.spec.record_finals {
-                st.recorded.finals_ned_m.push(e);
-            }
-            progress(1);
+            g0 += n_lanes as u64;
         }
         st
     }
@@ -703,6 +737,7 @@ pub fn scenario_config(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::run::Run;
     use model_description::Parameters;
 
     fn cfg(sources: SourceSet) -> Arc<ModelConfig> {
@@ -750,11 +785,11 @@ mod tests {
             p.truth_trajectory = traj;
             let cfg = Arc::new(ModelConfig::new(&p).unwrap());
             let mut run = Run::new(cfg.clone(), 3);
-            let g = Gauge::new(&cfg, &run);
+            let g = Gauge::new(&cfg, run.truth().state());
             for _ in 0..300 {
                 run.step();
                 let e = run.errors().pos_ned_m;
-                assert_eq!(g.error(&run), [e.x, e.y, e.z]);
+                assert_eq!(g.error(run.truth().state(), run.ins()), [e.x, e.y, e.z]);
             }
         }
     }

@@ -283,6 +283,26 @@ impl RunBatch {
         )
     }
 
+    /// Latitude, longitude and height of lane `i` (other fields zero): all a position error
+    /// needs, without building the full state.
+    #[inline]
+    pub fn ins_position(&self, i: usize) -> NavState {
+        use simba::simd::SimdValue;
+        let s = &self.ins;
+        NavState {
+            lat_rad: s.lat_rad.extract(i),
+            lon_rad: s.lon_rad.extract(i),
+            height_m: s.height_m.extract(i),
+            vel_ned_mps: Vector3::zeros(),
+            q_nb: nalgebra::UnitQuaternion::identity(),
+            lat_trig: Default::default(),
+        }
+    }
+
+    pub fn truth(&self) -> &Truth {
+        &self.truth
+    }
+
     /// INS − truth of lane `i`.
     pub fn errors(&self, i: usize) -> NavErrors {
         NavErrors::between(&self.ins(i), self.truth.state())
