@@ -191,6 +191,18 @@ impl ModelConfig {
                 "a moving truth needs |latitude| <= 89° (longitude is singular at the pole)",
             ));
         }
+        for (name, tau) in [
+            ("gyro_gm_tau_s", p.gyro_gm_tau_s),
+            ("accel_gm_tau_s", p.accel_gm_tau_s),
+        ] {
+            if p.gm_start_steady && tau.is_infinite() {
+                return Err(rule(
+                    name,
+                    tau,
+                    "gm_start_steady = true needs a finite τ (a random walk has no steady state)",
+                ));
+            }
+        }
         let dps = 1f64.to_radians();
         let k = if defect == Defect::DoubledSigma { 2.0 } else { 1.0 };
         let gyro = sensor(

@@ -144,8 +144,12 @@ impl Simulation {
         match self.run.truth() {
             crate::truth::Truth::Stationary { .. } => -here.gravity_ned_mps2,
             crate::truth::Truth::Turn { turn, .. } => {
+                // f = v̇ + (2 ω_ie + ω_en) × v − g, as the turn's generator makes it.
                 let (s, c) = (turn.heading0_rad + turn.rate_rps * turn.time_s).sin_cos();
-                Vector3::new(-s, c, 0.0) * (turn.speed_mps * turn.rate_rps) - here.gravity_ned_mps2
+                let v = turn.velocity_ned_mps(turn.time_s);
+                let rate = 2.0 * here.earth_rate_ned_rps + here.transport_rate(&v);
+                Vector3::new(-s, c, 0.0) * (turn.speed_mps * turn.rate_rps) + rate.cross(&v)
+                    - here.gravity_ned_mps2
             }
             crate::truth::Truth::External { state, sample } => state.q_nb.transform_vector(&sample.f_b_mps2),
         }

@@ -5,10 +5,11 @@
 //!   reference position is integrated with RK4 from the analytic velocity; the perfect
 //!   samples come from the analytic kinematics at each interval's mid-point, and the truth
 //!   mechanization integrates them (so the integrator can be checked against the reference).
-//! The truth always uses the full Earth model ([`Terms::default`]); only the INS can be
-//! given a reduced one.
 //! - External: samples from outside (FMU inputs), held over the step; the truth mechanization
 //!   integrates them.
+//!
+//! The truth always uses the full Earth model ([`Terms::default`]); only the INS can be
+//! given a reduced one.
 
 use crate::attitude::from_euler_rad;
 use crate::config::{ModelConfig, Trajectory};
