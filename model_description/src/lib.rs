@@ -370,14 +370,14 @@ table! {
             "Initial pitch error 1σ (deg); Table 1 'vertically' read as pitch (see README).";
         init_yaw_sigma_deg: Real = 0.15, vr 15, Fixed, unit "deg", min In(0.0), max In(10.0), inf false,
             "Initial yaw error 1σ (deg); Table 1 'vertically' (see README).";
-        gyro_gm_tau_s: Real = 3.0, vr 20, Fixed, unit "s", min Ex(0.0), max Free, inf true,
-            "Gyro Gauss–Markov correlation time τ (s); +inf in the library means a random walk.";
+        gyro_gm_tau_s: Real = 5.5, vr 20, Fixed, unit "s", min Ex(0.0), max Free, inf true,
+            "Gyro Gauss–Markov correlation time τ (s), calibrated to the study's gyro mean (`inscoast calibrate`); +inf in the library means a random walk.";
         gyro_gm_drive_dps: Real = 0.05, vr 21, Fixed, unit "deg/s/rts", min In(0.0), max Free, inf false,
             "Gyro Gauss–Markov driving noise, Table 2: density in °/s/√s (default convention) or steady-state σ in °/s.";
         gyro_white_dps: Real = 0.05, vr 22, Fixed, unit "deg/s", min In(0.0), max Free, inf false,
             "Gyro white sampling noise, Table 2: σ per sample at the IMU rate (default) or density.";
-        accel_gm_tau_s: Real = 0.4, vr 23, Fixed, unit "s", min Ex(0.0), max Free, inf true,
-            "Accelerometer Gauss–Markov correlation time τ (s).";
+        accel_gm_tau_s: Real = 0.397, vr 23, Fixed, unit "s", min Ex(0.0), max Free, inf true,
+            "Accelerometer Gauss–Markov correlation time τ (s), calibrated to the study's accelerometer mean (`inscoast calibrate`).";
         accel_gm_drive_g: Real = 0.001, vr 24, Fixed, unit "g/rts", min In(0.0), max Free, inf false,
             "Accelerometer Gauss–Markov driving noise, Table 2: density in g/√s (default) or steady-state σ in g.";
         accel_white_g: Real = 0.001, vr 25, Fixed, unit "g", min In(0.0), max Free, inf false,
