@@ -1,11 +1,11 @@
 //! One Monte Carlo run: the truth and the INS side by side, sample by sample, and their
 //! difference. Memory is fixed: nothing is stored per sample.
 
-use crate::attitude::to_euler_rad;
+use crate::attitude::{from_euler_rad, to_euler_rad};
 use crate::config::ModelConfig;
 use crate::earth::{meridian_radius_m, transverse_radius_m};
 use crate::imu_error::ImuErrors;
-use crate::init_error::initial_ins_state;
+use crate::init_error::{initial_ins_state, offset_position};
 use crate::mechanization::{ImuSample, NavState};
 use crate::rng::{Streams, StreamsState};
 use crate::truth::Truth;
@@ -84,6 +84,28 @@ impl Run {
             streams,
             samples_done: 0,
         }
+    }
+
+    /// As [`Run::new`], but the INS starts from truth plus exactly the given errors instead
+    /// of drawing Table 1 errors: position offset N/E/D (m), velocity offset N/E/D (m/s) and
+    /// roll/pitch/yaw offsets of the Euler angles (rad). Sensor errors are drawn as usual.
+    /// Deterministic initial errors are what the closed-form exactness checks need.
+    pub fn with_initial_errors(
+        cfg: Arc<ModelConfig>,
+        run_index: u64,
+        d_pos_ned_m: Vector3<f64>,
+        d_vel_ned_mps: Vector3<f64>,
+        d_att_rpy_rad: Vector3<f64>,
+    ) -> Self {
+        let mut run = Self::new(cfg, run_index);
+        let truth = *run.truth.state();
+        let mut ins = truth;
+        offset_position(&mut ins, &d_pos_ned_m);
+        ins.vel_ned_mps += d_vel_ned_mps;
+        let e = to_euler_rad(&truth.q_nb) + d_att_rpy_rad;
+        ins.q_nb = from_euler_rad(e.x, e.y, e.z);
+        run.ins = ins;
+        run
     }
 
     pub fn config(&self) -> &ModelConfig {

@@ -1,0 +1,123 @@
+//! Monte Carlo over runs with rayon, recording INS − truth at chosen times.
+//!
+//! Runs are independent and keyed by (seed, run index), so the collected numbers are the same
+//! whatever the thread pool; results are gathered in run order.
+
+use inscoast::{ModelConfig, NavErrors, Parameters, Run, Source, SourceSet};
+use inscoast::earth::Terms;
+use inscoast::mechanization::Defect;
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// A configuration of `p` with only `sources` on, the full Earth model and no defect.
+pub fn config(p: &Parameters, sources: &[Source]) -> Arc<ModelConfig> {
+    config_with(p, sources, Terms::default(), Defect::None)
+}
+
+/// As [`config`] with mechanization terms and a seeded defect.
+pub fn config_with(p: &Parameters, sources: &[Source], terms: Terms, defect: Defect) -> Arc<ModelConfig> {
+    Arc::new(
+        ModelConfig::with_options(p, SourceSet::of(sources), terms, defect)
+            .unwrap_or_else(|e| panic!("test configuration refused: {e}")),
+    )
+}
+
+/// Number of IMU samples that ends exactly at `t_s` (must be a multiple of the period).
+pub fn samples_at(cfg: &ModelConfig, t_s: f64) -> u64 {
+    let k = (t_s / cfg.dt_s).round();
+    assert!(
+        (k * cfg.dt_s - t_s).abs() < 1e-9 * t_s.max(1.0),
+        "time {t_s} s is not on the IMU grid of {} s",
+        cfg.dt_s
+    );
+    k as u64
+}
+
+/// Errors of every run at every time: `at[time][run]`.
+#[derive(Debug, Clone)]
+pub struct Samples {
+    pub times_s: Vec<f64>,
+    pub at: Vec<Vec<NavErrors>>,
+}
+
+impl Samples {
+    /// One position component (0 = N, 1 = E, 2 = D) at time index `k`, over runs.
+    pub fn pos(&self, k: usize, axis: usize) -> Vec<f64> {
+        self.at[k].iter().map(|e| e.pos_ned_m[axis]).collect()
+    }
+
+    /// Horizontal magnitude at time index `k`, over runs.
+    pub fn horizontal(&self, k: usize) -> Vec<f64> {
+        self.at[k].iter().map(NavErrors::horizontal_m).collect()
+    }
+
+    /// Horizontal RMS sqrt(mean(N² + E²)) at time index `k`.
+    pub fn horizontal_rms(&self, k: usize) -> f64 {
+        let n = self.at[k].len() as f64;
+        (self.at[k].iter().map(|e| e.pos_ned_m.x.powi(2) + e.pos_ned_m.y.powi(2)).sum::<f64>() / n).sqrt()
+    }
+
+    /// Vertical RMS at time index `k`.
+    pub fn vertical_rms(&self, k: usize) -> f64 {
+        let n = self.at[k].len() as f64;
+        (self.at[k].iter().map(|e| e.pos_ned_m.z.powi(2)).sum::<f64>() / n).sqrt()
+    }
+}
+
+/// Steps one run through `times_s` (increasing) and records its errors at each.
+pub fn one_run(cfg: &Arc<ModelConfig>, run_index: u64, times_s: &[f64]) -> Vec<NavErrors> {
+    let mut run = Run::new(cfg.clone(), run_index);
+    record(&mut run, cfg, times_s)
+}
+
+/// Steps an existing run through `times_s` and records its errors at each.
+pub fn record(run: &mut Run, cfg: &ModelConfig, times_s: &[f64]) -> Vec<NavErrors> {
+    times_s
+        .iter()
+        .map(|&t| {
+            let k = samples_at(cfg, t);
+            assert!(k >= run.samples_done(), "times must increase");
+            run.step_n(k - run.samples_done());
+            run.errors()
+        })
+        .collect()
+}
+
+/// Monte Carlo of runs `first..first + n` (in parallel, in the current rayon pool).
+pub fn monte_carlo(cfg: &Arc<ModelConfig>, first: u64, n: u64, times_s: &[f64]) -> Samples {
+    let per_run: Vec<Vec<NavErrors>> = (first..first + n)
+        .into_par_iter()
+        .map(|i| one_run(cfg, i, times_s))
+        .collect();
+    let at = (0..times_s.len())
+        .map(|k| per_run.iter().map(|r| r[k]).collect())
+        .collect();
+    Samples {
+        times_s: times_s.to_vec(),
+        at,
+    }
+}
+
+/// Independent Monte Carlo per time: time `k` uses its own `n` runs (run indices
+/// `first + k·n ..`), so estimates at different times are statistically independent — what
+/// a regression across times needs for its standard errors to mean anything.
+pub fn independent_per_time(cfg: &Arc<ModelConfig>, first: u64, n: u64, times_s: &[f64]) -> Samples {
+    let at = times_s
+        .iter()
+        .enumerate()
+        .map(|(k, &t)| {
+            let s = monte_carlo(cfg, first + k as u64 * n, n, &[t]);
+            s.at.into_iter().next().expect("one time")
+        })
+        .collect();
+    Samples {
+        times_s: times_s.to_vec(),
+        at,
+    }
+}
+
+/// Parameters with every random and deterministic error magnitude at the study's defaults
+/// (only the source mask decides what acts), with the study's site and rate.
+pub fn study() -> Parameters {
+    Parameters::default()
+}
