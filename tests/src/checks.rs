@@ -443,10 +443,8 @@ pub fn growth_exponent(p: &Parameters, source: Source, expected: f64, defect: De
     v.check(
         lo <= expected && expected <= hi,
         format!(
-            "slope {:.4} ± {:.4} (se), {:.0}% interval [{lo:.4}, {hi:.4}] ∋ {expected}",
-            fit.slope,
-            fit.se_slope,
-            100.0 * (1.0 - alpha)
+            "slope {:.4} ± {:.4} (se), (1 − {alpha:.1e}) interval [{lo:.4}, {hi:.4}] ∋ {expected}",
+            fit.slope, fit.se_slope
         ),
     );
     v
@@ -456,4 +454,66 @@ pub fn growth_exponent(p: &Parameters, source: Source, expected: f64, defect: De
 /// family is split over `parts` calls.
 pub fn closed_form_alpha(parts: usize) -> f64 {
     ALPHA_CLOSED_FORM / parts as f64
+}
+
+/// Parameters for the per-source Monte Carlo checks: the study's values, plus magnitudes for
+/// the sources the study does not have (turn-on bias, rate random walk), chosen to be of the
+/// same order as the study's Table 2 terms.
+pub fn per_source_parameters() -> Parameters {
+    let mut p = Parameters::default();
+    p.accel_turnon_sigma_g = 1e-3;
+    p.gyro_turnon_sigma_dps = 0.01;
+    p.accel_rrw_g_per_rts = 1e-3;
+    p.gyro_rrw_dps_per_rts = 0.01;
+    p
+}
+
+/// Sources whose vertical error must stay two orders below the horizontal: tilt and gyro.
+pub const TILT_AND_GYRO: [Source; 5] = [
+    Source::InitAttitude,
+    Source::GyroGaussMarkov,
+    Source::GyroWhite,
+    Source::GyroTurnOn,
+    Source::GyroRateRandomWalk,
+];
+
+/// Vertical vs horizontal: for one tilt or gyro source alone, the vertical RMS at 5, 10 and
+/// 20 s is at least 100× below the horizontal RMS (the study's geometric argument: a tilt δθ
+/// acts across the 1 g specific force, giving g δθ horizontally and only g δθ²/2
+/// vertically, so the ratio is ≈ 2/δθ — about 150 for the study's gyro Gauss–Markov at 20 s).
+///
+/// α: the point ratio is asserted. Its sampling spread is estimated from the runs' own
+/// fourth moments (delta method on ½ log(ms_h/ms_v), with the two standard errors added, which
+/// bounds any correlation between them); the probability that a fresh seed puts the ratio
+/// below 100 is then Φ(−ln(ratio/100)/se), which the verdict reports and requires to be below
+/// `alpha` — so the α claim is itself checked, not assumed.
+pub fn vertical_below_horizontal(p: &Parameters, source: Source, defect: Defect, runs: u64, alpha: f64) -> Verdict {
+    let mut v = Verdict::new(format!(
+        "{} alone: vertical ≥ 100× below horizontal (defect {defect:?})",
+        source.name()
+    ));
+    let cfg = config_with(p, &[source], Terms::default(), defect);
+    let times = [5.0, 10.0, 20.0];
+    let s = mc::monte_carlo(&cfg, 0, runs, &times);
+    let normal = statrs::distribution::Normal::standard();
+    for (k, t) in times.iter().enumerate() {
+        let (h, z) = (s.horizontal_rms(k), s.vertical_rms(k));
+        let ratio = h / z;
+        let rel_se = |xs: Vec<f64>| {
+            let m = inscoast::stats::Moments::of(&xs);
+            (m.variance() / xs.len() as f64).sqrt() / m.mean
+        };
+        let hs: Vec<f64> = s.at[k].iter().map(|e| e.pos_ned_m.x.powi(2) + e.pos_ned_m.y.powi(2)).collect();
+        let zs: Vec<f64> = s.at[k].iter().map(|e| e.pos_ned_m.z.powi(2)).collect();
+        let se = 0.5 * (rel_se(hs) + rel_se(zs));
+        let p_fail = statrs::distribution::ContinuousCDF::cdf(&normal, -(ratio / 100.0).ln() / se);
+        v.check(
+            ratio >= 100.0 && p_fail < alpha,
+            format!(
+                "t = {t:>4} s: horizontal RMS {h:.3e} m, vertical RMS {z:.3e} m, ratio {ratio:.0} \
+                 (se of ln ratio {se:.3}, fresh-seed failure ≈ {p_fail:.1e} < α = {alpha:.1e})"
+            ),
+        );
+    }
+    v
 }
