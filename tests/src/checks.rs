@@ -359,11 +359,11 @@ pub fn perfect_sensors(p: &Parameters, defect: Defect) -> Verdict {
             let (c, d) = (e[0].truth_vs_reference_m.norm(), e[1].truth_vs_reference_m.norm());
             v.check(
                 c <= TURN_TRUTH_BOUND_20S_M,
-                format!("turn: |truth mechanization − RK4 reference| at 20 s = {c:.2e} m ≤ {TURN_TRUTH_BOUND_20S_M:.0e} m"),
+                format!("turn: |truth mechanization − RK4 reference| at 20 s = {c:.2e} m ≤ {TURN_TRUTH_BOUND_20S_M:.1e} m"),
             );
             v.check(
                 d <= TURN_TRUTH_BOUND_1H_M,
-                format!("turn: |truth mechanization − RK4 reference| at 1 h = {d:.2e} m ≤ {TURN_TRUTH_BOUND_1H_M:.0e} m"),
+                format!("turn: |truth mechanization − RK4 reference| at 1 h = {d:.2e} m ≤ {TURN_TRUTH_BOUND_1H_M:.1e} m"),
             );
         }
     }
@@ -382,12 +382,28 @@ pub fn closed_form_variance(
     alpha: f64,
     comparisons: usize,
 ) -> Verdict {
+    let cfg = config_with(p, &[source], Terms::default(), defect);
+    closed_form_variance_of(p, &cfg, source, &format!("defect {defect:?}"), runs, times_s, alpha, comparisons)
+}
+
+/// As [`closed_form_variance`], with the Monte Carlo run on a given (possibly deliberately
+/// mis-scaled) configuration while the prediction still comes from the parameters `p`.
+#[allow(clippy::too_many_arguments)]
+pub fn closed_form_variance_of(
+    p: &Parameters,
+    cfg: &std::sync::Arc<inscoast::ModelConfig>,
+    source: Source,
+    label: &str,
+    runs: u64,
+    times_s: &[f64],
+    alpha: f64,
+    comparisons: usize,
+) -> Verdict {
     let mut v = Verdict::new(format!(
-        "{} alone: Monte Carlo σ² vs closed form, {runs} runs (defect {defect:?})",
+        "{} alone: Monte Carlo σ² vs closed form, {runs} runs ({label})",
         source.name()
     ));
-    let cfg = config_with(p, &[source], Terms::default(), defect);
-    let s = mc::monte_carlo(&cfg, 0, runs, times_s);
+    let s = mc::monte_carlo(cfg, 0, runs, times_s);
     let a = alpha / comparisons as f64;
     for (k, &t) in times_s.iter().enumerate() {
         for axis in 0..3 {
@@ -449,6 +465,42 @@ pub fn growth_exponent(p: &Parameters, source: Source, expected: f64, defect: De
     );
     v
 }
+
+/// Sources checked against PAPER.md's σ² laws (and the exact Gauss–Markov σ(t)); the
+/// closed-form family's α is split evenly over them, then over each one's (time, axis)
+/// comparisons.
+pub const CLOSED_FORM_SOURCES: [Source; 11] = [
+    Source::InitPosition,
+    Source::InitVelocity,
+    Source::InitAttitude,
+    Source::AccelWhite,
+    Source::GyroWhite,
+    Source::AccelGaussMarkov,
+    Source::GyroGaussMarkov,
+    Source::AccelTurnOn,
+    Source::GyroTurnOn,
+    Source::AccelRateRandomWalk,
+    Source::GyroRateRandomWalk,
+];
+
+/// Times of the closed-form comparisons (s).
+pub const CLOSED_FORM_TIMES: [f64; 4] = [2.0, 5.0, 10.0, 20.0];
+
+/// Runs per closed-form comparison (the study's 1000).
+pub const CLOSED_FORM_RUNS: u64 = 1000;
+
+/// The closed-form check of one source as the pass test runs it, on `cfg` (the model, or a
+/// deliberately mis-scaled one) with the prediction from `p`: same α, runs and times.
+pub fn closed_form_check(p: &Parameters, cfg: &std::sync::Arc<inscoast::ModelConfig>, source: Source, label: &str) -> Verdict {
+    let alpha = closed_form_alpha(CLOSED_FORM_SOURCES.len());
+    let n = closed_form_comparisons(p, source, &CLOSED_FORM_TIMES);
+    closed_form_variance_of(p, cfg, source, label, CLOSED_FORM_RUNS, &CLOSED_FORM_TIMES, alpha, n)
+}
+
+/// Allan checks: α share of each (ALPHA_NOISE_MODEL / 10), independent series and samples.
+pub const ALLAN_ALPHA: f64 = crate::ALPHA_NOISE_MODEL / 10.0;
+pub const ALLAN_REPLICATES: u64 = 32;
+pub const ALLAN_SAMPLES: usize = 200_000;
 
 /// Closed-form-variance family: the α one call of [`closed_form_variance`] spends when the
 /// family is split over `parts` calls.
@@ -708,9 +760,108 @@ pub fn gm_autocorrelation(p: &Parameters, sensor: laws::Sensor, defect: Defect, 
     v.check(
         (mo.mean - expected).abs() <= tq * se,
         format!(
-            "r({lag} samples = {:.3} s) = {:.4} ± {se:.4} (se), e^(−1)·… = {expected:.4}; |Δ| ≤ {tq:.2} se (α = {alpha:.1e})",
+            "r({lag} samples = {:.3} s) = {:.4} ± {se:.4} (se), expected φ^lag = e^(−1) = {expected:.4}; |Δ| ≤ {tq:.2} se (α = {alpha:.1e})",
             lag as f64 * noise.dt_s, mo.mean
         ),
     );
+    v
+}
+
+// ---------------------------------------------------------------------------------------
+// Mechanization terms: drop one in the INS only and show the error it leaves.
+
+/// Which Earth-model term is dropped from the INS.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Term {
+    Coriolis,
+    TransportRate,
+    GravityHeightCorrection,
+}
+
+impl Term {
+    pub fn terms_without(self) -> Terms {
+        let mut t = Terms::default();
+        match self {
+            Term::Coriolis => t.coriolis = false,
+            Term::TransportRate => t.transport_rate = false,
+            Term::GravityHeightCorrection => t.gravity_height_correction = false,
+        }
+        t
+    }
+}
+
+/// First-order position error (N, E, D) at `t_s` of an INS that omits `term`, along the
+/// coordinated-turn truth of `p` (stationary if `p.truth_trajectory == 0`), from the size
+/// of the term alone: δv̇ = (missing acceleration) + ψ × f, ψ̇ = (missing frame rate),
+/// integrated with 1 ms steps. The INS lacking −2ω_ie × v accelerates by +2ω_ie × v;
+/// lacking ω_en it accelerates by +ω_en × v and its frame falls behind by ψ̇ = +ω_en; with
+/// the ellipsoid gravity it feels Δg = γ(0) − γ(h) more.
+pub fn dropped_term_prediction(p: &Parameters, term: Term, t_s: f64) -> (Vector3<f64>, f64) {
+    use inscoast::earth::{Local, earth_rate_ned_rps};
+    let site = Site::of(p);
+    let (speed, rate, h0) = if p.truth_trajectory == 1 {
+        (p.turn_speed_mps, p.turn_rate_dps.to_radians(), p.turn_heading_deg.to_radians())
+    } else {
+        (0.0, 0.0, 0.0)
+    };
+    let full = Local::new(site.lat_rad, site.height_m, &Terms::default());
+    let ellipsoid = Local::new(site.lat_rad, site.height_m, &Term::GravityHeightCorrection.terms_without());
+    let w_ie = earth_rate_ned_rps(site.lat_rad.sin(), site.lat_rad.cos());
+    let vel = |t: f64| {
+        let (s, c) = (h0 + rate * t).sin_cos();
+        Vector3::new(speed * c, speed * s, 0.0)
+    };
+    let force = |t: f64| {
+        let v = vel(t);
+        let (s, c) = (h0 + rate * t).sin_cos();
+        let v_dot = Vector3::new(-s, c, 0.0) * (speed * rate);
+        v_dot + (2.0 * w_ie + full.transport_rate(&v)).cross(&v) - full.gravity_ned_mps2
+    };
+    let h = 1e-3;
+    let steps = (t_s / h).round() as usize;
+    let (mut dr, mut dv, mut psi) = (Vector3::zeros(), Vector3::<f64>::zeros(), Vector3::<f64>::zeros());
+    let mut max_term = 0.0f64;
+    for i in 0..steps {
+        let t = (i as f64 + 0.5) * h;
+        let v = vel(t);
+        let (acc, rate_err) = match term {
+            Term::Coriolis => (2.0 * w_ie.cross(&v), Vector3::zeros()),
+            Term::TransportRate => {
+                let w_en = full.transport_rate(&v);
+                (w_en.cross(&v), w_en)
+            }
+            Term::GravityHeightCorrection => (ellipsoid.gravity_ned_mps2 - full.gravity_ned_mps2, Vector3::zeros()),
+        };
+        max_term = max_term.max(acc.norm().max(rate_err.norm() * site.g_mps2));
+        let a = acc + psi.cross(&force(t));
+        dr += h * (dv + 0.5 * h * a);
+        dv += h * a;
+        psi += h * rate_err;
+    }
+    (dr, max_term)
+}
+
+/// Dropping `term` from the INS (the truth keeps the full Earth model) leaves an error
+/// of the size the term predicts: within 10 % of the first-order prediction at 20 s and
+/// larger than 1000× the 1e-6 m the full model keeps (see [`perfect_sensors`]). Coriolis
+/// and transport rate need motion: the coordinated turn; the height correction acts at
+/// rest at 1000 m. No α: deterministic.
+pub fn dropped_term(p: &Parameters, term: Term) -> Verdict {
+    let mut q = p.clone();
+    q.truth_trajectory = if term == Term::GravityHeightCorrection { 0 } else { 1 };
+    let mut v = Verdict::new(format!("INS without {term:?}"));
+    let t = 20.0;
+    let cfg = config_with(&q, &[], term.terms_without(), Defect::None);
+    let mut run = Run::new(cfg.clone(), 0);
+    run.step_n(samples_at(&cfg, t));
+    let got = run.errors().pos_ned_m;
+    let (pred, size) = dropped_term_prediction(&q, term, t);
+    v.note(format!(
+        "term size {size:.3e} m/s² (½·size·t² = {:.3e} m at {t} s); predicted error {:.4e} {:.4e} {:.4e} m, measured {:.4e} {:.4e} {:.4e} m",
+        0.5 * size * t * t, pred.x, pred.y, pred.z, got.x, got.y, got.z
+    ));
+    let rel = (got - pred).norm() / pred.norm();
+    v.check(rel <= 0.1, format!("measured within 10 % of the first-order prediction: {:.2} %", 100.0 * rel));
+    v.check(got.norm() >= 1e-3, format!("|error| = {:.3e} m ≥ 1e-3 m = 1000 × the full model's bound", got.norm()));
     v
 }

@@ -54,33 +54,16 @@ fn growth_exponent_check_rejects_the_wrong_exponent() {
     checks::growth_exponent(&p, Source::AccelWhite, 2.0, Defect::None, 400).assert_tripped();
 }
 
-/// Sources checked against PAPER.md's σ² laws (and the exact Gauss–Markov σ(t)); the
-/// closed-form family's α = 1e-4 is split evenly over them, then over each one's
-/// (time, axis) comparisons.
-pub const CLOSED_FORM_SOURCES: [Source; 11] = [
-    Source::InitPosition,
-    Source::InitVelocity,
-    Source::InitAttitude,
-    Source::AccelWhite,
-    Source::GyroWhite,
-    Source::AccelGaussMarkov,
-    Source::GyroGaussMarkov,
-    Source::AccelTurnOn,
-    Source::GyroTurnOn,
-    Source::AccelRateRandomWalk,
-    Source::GyroRateRandomWalk,
-];
-
-pub const CLOSED_FORM_TIMES: [f64; 4] = [2.0, 5.0, 10.0, 20.0];
-
+/// α: ALPHA_CLOSED_FORM = 1e-4 split evenly over the eleven sources, then over each one's
+/// (time, axis) comparisons, each a two-sided χ²(1000) test.
 #[test]
 fn monte_carlo_variance_matches_the_closed_forms_per_source_and_axis() {
     let p = checks::per_source_parameters();
-    let alpha = checks::closed_form_alpha(CLOSED_FORM_SOURCES.len());
+    let alpha = checks::closed_form_alpha(checks::CLOSED_FORM_SOURCES.len());
     let mut all = inscoast_verification::Verdict::new("Monte Carlo σ² vs PAPER.md laws");
-    for s in CLOSED_FORM_SOURCES {
-        let n = checks::closed_form_comparisons(&p, s, &CLOSED_FORM_TIMES);
-        all.merge(checks::closed_form_variance(&p, s, Defect::None, 1000, &CLOSED_FORM_TIMES, alpha, n));
+    for s in checks::CLOSED_FORM_SOURCES {
+        let n = checks::closed_form_comparisons(&p, s, &checks::CLOSED_FORM_TIMES);
+        all.merge(checks::closed_form_variance(&p, s, Defect::None, checks::CLOSED_FORM_RUNS, &checks::CLOSED_FORM_TIMES, alpha, n));
     }
     all.assert_passed();
 }

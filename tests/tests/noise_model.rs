@@ -11,9 +11,10 @@ use inscoast::mechanization::Defect;
 use inscoast_verification::laws::Sensor;
 use inscoast_verification::{ALPHA_NOISE_MODEL, Verdict, checks};
 
-const PART: f64 = ALPHA_NOISE_MODEL / 10.0;
-const REPLICATES: u64 = 32;
-const SAMPLES: usize = 200_000;
+const PART: f64 = checks::ALLAN_ALPHA;
+const REPLICATES: u64 = checks::ALLAN_REPLICATES;
+const SAMPLES: usize = checks::ALLAN_SAMPLES;
+const _: () = assert!(PART * 10.0 <= ALPHA_NOISE_MODEL);
 
 fn params() -> inscoast::Parameters {
     let mut p = checks::per_source_parameters();
