@@ -38,12 +38,32 @@ fn with_biases(p: &Parameters, case: &Case) -> Parameters {
 }
 
 /// Runs the nonlinear model for one deterministic case and returns its position errors.
-fn run_case(p: &Parameters, case: &Case, terms: Terms, defect: Defect, times: &[f64]) -> Vec<Vector3<f64>> {
+fn run_case(
+    p: &Parameters,
+    case: &Case,
+    terms: Terms,
+    defect: Defect,
+    times: &[f64],
+) -> Vec<Vector3<f64>> {
     let q = with_biases(p, case);
-    let cfg = config_with(&q, &[Source::AccelConstBias, Source::GyroConstBias], terms, defect);
+    let cfg = config_with(
+        &q,
+        &[Source::AccelConstBias, Source::GyroConstBias],
+        terms,
+        defect,
+    );
     // The table stores biases in deg/s and g; what the model applies is the round trip.
-    let mut run = Run::with_initial_errors(cfg.clone(), 0, case.d_pos_ned_m, case.d_vel_ned_mps, case.d_att_rpy_rad);
-    record(&mut run, &cfg, times).iter().map(|e| e.pos_ned_m).collect()
+    let mut run = Run::with_initial_errors(
+        cfg.clone(),
+        0,
+        case.d_pos_ned_m,
+        case.d_vel_ned_mps,
+        case.d_att_rpy_rad,
+    );
+    record(&mut run, &cfg, times)
+        .iter()
+        .map(|e| e.pos_ned_m)
+        .collect()
 }
 
 /// One deterministic single-source case with the axis it acts on and PAPER.md's law there.
@@ -71,21 +91,30 @@ pub fn short_term_cases(p: &Parameters, scale: f64) -> Vec<LawCase> {
             let v = 1.0 * s;
             out.push(LawCase {
                 name: format!("initial position {axis_name} {v:+} m"),
-                case: Case { d_pos_ned_m: unit(i, v), ..Case::default() },
+                case: Case {
+                    d_pos_ned_m: unit(i, v),
+                    ..Case::default()
+                },
                 axis: i,
                 law: Box::new(move |_| v),
             });
             let v = 0.1 * s;
             out.push(LawCase {
                 name: format!("initial velocity {axis_name} {v:+} m/s"),
-                case: Case { d_vel_ned_mps: unit(i, v), ..Case::default() },
+                case: Case {
+                    d_vel_ned_mps: unit(i, v),
+                    ..Case::default()
+                },
                 axis: i,
                 law: Box::new(move |t| v * t),
             });
             let b = 1e-3 * G0_MPS2 * s;
             out.push(LawCase {
                 name: format!("accelerometer bias {} {:+} mg", ["x", "y", "z"][i], 1.0 * s),
-                case: Case { accel_bias_mps2: unit(i, b), ..Case::default() },
+                case: Case {
+                    accel_bias_mps2: unit(i, b),
+                    ..Case::default()
+                },
                 axis: i,
                 law: Box::new(move |t| 0.5 * b * t * t),
             });
@@ -93,40 +122,58 @@ pub fn short_term_cases(p: &Parameters, scale: f64) -> Vec<LawCase> {
         let th = 1e-3 * s;
         out.push(LawCase {
             name: format!("initial roll {th:+} rad"),
-            case: Case { d_att_rpy_rad: unit(0, th), ..Case::default() },
+            case: Case {
+                d_att_rpy_rad: unit(0, th),
+                ..Case::default()
+            },
             axis: 1,
             law: Box::new(move |t| 0.5 * g * th * t * t),
         });
         out.push(LawCase {
             name: format!("initial pitch {th:+} rad"),
-            case: Case { d_att_rpy_rad: unit(1, th), ..Case::default() },
+            case: Case {
+                d_att_rpy_rad: unit(1, th),
+                ..Case::default()
+            },
             axis: 0,
             law: Box::new(move |t| -0.5 * g * th * t * t),
         });
         let yaw = 1e-3 * s;
         out.push(LawCase {
             name: format!("initial yaw {yaw:+} rad"),
-            case: Case { d_att_rpy_rad: unit(2, yaw), ..Case::default() },
+            case: Case {
+                d_att_rpy_rad: unit(2, yaw),
+                ..Case::default()
+            },
             axis: 0,
             law: Box::new(move |t| -g * wh * yaw * t.powi(3) / 6.0),
         });
         let bg = 0.002f64.to_radians() * s;
         out.push(LawCase {
             name: format!("gyro bias x {:+} deg/s", 0.002 * s),
-            case: Case { gyro_bias_rps: unit(0, bg), ..Case::default() },
+            case: Case {
+                gyro_bias_rps: unit(0, bg),
+                ..Case::default()
+            },
             axis: 1,
             law: Box::new(move |t| g * bg * t.powi(3) / 6.0),
         });
         out.push(LawCase {
             name: format!("gyro bias y {:+} deg/s", 0.002 * s),
-            case: Case { gyro_bias_rps: unit(1, bg), ..Case::default() },
+            case: Case {
+                gyro_bias_rps: unit(1, bg),
+                ..Case::default()
+            },
             axis: 0,
             law: Box::new(move |t| -g * bg * t.powi(3) / 6.0),
         });
         let bz = 0.005f64.to_radians() * s;
         out.push(LawCase {
             name: format!("gyro bias z {:+} deg/s", 0.005 * s),
-            case: Case { gyro_bias_rps: unit(2, bz), ..Case::default() },
+            case: Case {
+                gyro_bias_rps: unit(2, bz),
+                ..Case::default()
+            },
             axis: 0,
             law: Box::new(move |t| -g * wh * bz * t.powi(4) / 24.0),
         });
@@ -145,7 +192,9 @@ pub const POSITION_FLOOR_M: f64 = 1e-5;
 /// 0.1 %, at every half second where the error exceeds [`POSITION_FLOOR_M`]. Every axis,
 /// both signs. No α: a deterministic comparison.
 pub fn short_term_exactness(p: &Parameters, defect: Defect) -> Verdict {
-    let mut v = Verdict::new(format!("short-term closed forms, 0–20 s, 0.1 % (defect {defect:?})"));
+    let mut v = Verdict::new(format!(
+        "short-term closed forms, 0–20 s, 0.1 % (defect {defect:?})"
+    ));
     let times: Vec<f64> = (1..=40).map(|k| k as f64 * 0.5).collect();
     let lm = LinearModel::new(p);
     for c in short_term_cases(p, 1.0) {
@@ -200,13 +249,19 @@ fn schuler_law(site: &Site, c: &Case) -> Option<(usize, Box<dyn Fn(f64) -> f64>)
     ];
     if let Some(axis) = (0..2).find(|&a| force[a] != 0.0) {
         let (b, om) = (force[axis], w(axis));
-        return Some((axis, Box::new(move |t| b * (1.0 - (om * t).cos()) / (om * om))));
+        return Some((
+            axis,
+            Box::new(move |t| b * (1.0 - (om * t).cos()) / (om * om)),
+        ));
     }
     // Gyro bias x → east, y → −north: R b (t − sin ω t / ω) with R = g/ω².
     let rate = [-c.gyro_bias_rps.y, c.gyro_bias_rps.x];
     if let Some(axis) = (0..2).find(|&a| rate[a] != 0.0) {
         let (b, om) = (rate[axis], w(axis));
-        return Some((axis, Box::new(move |t| g / (om * om) * b * (t - (om * t).sin() / om))));
+        return Some((
+            axis,
+            Box::new(move |t| g / (om * om) * b * (t - (om * t).sin() / om)),
+        ));
     }
     None
 }
@@ -221,11 +276,41 @@ pub fn one_hour_cases() -> Vec<(String, Case)> {
             let n = ["N", "E", "D"][i];
             let x = ["x", "y", "z"][i];
             let a = ["roll", "pitch", "yaw"][i];
-            out.push((format!("initial position {n} {:+} m", 10.0 * sign), Case { d_pos_ned_m: unit(i, 10.0 * sign), ..Case::default() }));
-            out.push((format!("initial velocity {n} {:+} m/s", 0.01 * sign), Case { d_vel_ned_mps: unit(i, 0.01 * sign), ..Case::default() }));
-            out.push((format!("initial {a} {:+} rad", 1e-4 * sign), Case { d_att_rpy_rad: unit(i, 1e-4 * sign), ..Case::default() }));
-            out.push((format!("accelerometer bias {x} {:+} g", 1e-5 * sign), Case { accel_bias_mps2: unit(i, 1e-5 * G0_MPS2 * sign), ..Case::default() }));
-            out.push((format!("gyro bias {x} {:+} deg/s", 1e-5 * sign), Case { gyro_bias_rps: unit(i, 1e-5f64.to_radians() * sign), ..Case::default() }));
+            out.push((
+                format!("initial position {n} {:+} m", 10.0 * sign),
+                Case {
+                    d_pos_ned_m: unit(i, 10.0 * sign),
+                    ..Case::default()
+                },
+            ));
+            out.push((
+                format!("initial velocity {n} {:+} m/s", 0.01 * sign),
+                Case {
+                    d_vel_ned_mps: unit(i, 0.01 * sign),
+                    ..Case::default()
+                },
+            ));
+            out.push((
+                format!("initial {a} {:+} rad", 1e-4 * sign),
+                Case {
+                    d_att_rpy_rad: unit(i, 1e-4 * sign),
+                    ..Case::default()
+                },
+            ));
+            out.push((
+                format!("accelerometer bias {x} {:+} g", 1e-5 * sign),
+                Case {
+                    accel_bias_mps2: unit(i, 1e-5 * G0_MPS2 * sign),
+                    ..Case::default()
+                },
+            ));
+            out.push((
+                format!("gyro bias {x} {:+} deg/s", 1e-5 * sign),
+                Case {
+                    gyro_bias_rps: unit(i, 1e-5f64.to_radians() * sign),
+                    ..Case::default()
+                },
+            ));
         }
     }
     out
@@ -248,7 +333,9 @@ pub fn one_hour_cases() -> Vec<(String, Case)> {
 ///
 /// No α: deterministic.
 pub fn one_hour_schuler(p: &Parameters, defect: Defect) -> Verdict {
-    let mut v = Verdict::new(format!("full Schuler form over one hour, 1 % (defect {defect:?})"));
+    let mut v = Verdict::new(format!(
+        "full Schuler form over one hour, 1 % (defect {defect:?})"
+    ));
     let times: Vec<f64> = (1..=60).map(|k| k as f64 * 60.0).collect();
     let worst_rel = |got: &[Vector3<f64>], pred: &[Vector3<f64>]| {
         let mut max_pred = 0.0f64;
@@ -266,20 +353,31 @@ pub fn one_hour_schuler(p: &Parameters, defect: Defect) -> Verdict {
         let lin = lm.position_errors(&c, &times);
         let w = worst_rel(&got, &lin);
         let last = got.last().expect("times");
-        v.check(w <= 1e-2, format!("site, {name}: worst {w:.1e} (1 h: {:.3e} {:.3e} {:.3e} m)", last.x, last.y, last.z));
+        v.check(
+            w <= 1e-2,
+            format!(
+                "site, {name}: worst {w:.1e} (1 h: {:.3e} {:.3e} {:.3e} m)",
+                last.x, last.y, last.z
+            ),
+        );
     }
     // 2: the reference's Ω → 0 limit is PAPER.md's form (horizontal cases).
     let site = Site::of(p);
     let flat = LinearModel::new(p).without_earth_rate();
     for (name, c) in one_hour_cases() {
-        let Some((axis, law)) = schuler_law(&site, &c) else { continue };
+        let Some((axis, law)) = schuler_law(&site, &c) else {
+            continue;
+        };
         let lin = flat.position_errors(&c, &times);
         let pred: Vec<Vector3<f64>> = times.iter().map(|&t| unit(axis, law(t))).collect();
         let horiz: Vec<Vector3<f64>> = lin.iter().map(|x| Vector3::new(x.x, x.y, 0.0)).collect();
         let w = worst_rel(&horiz, &pred);
         // 1e-5, not rounding level: at 1000 m gravity has a 1e-6 g north component through
         // which yaw (driven by the tan L transport term) leaks into the east channel.
-        v.check(w <= 1e-5, format!("reference with Ω = 0 vs PAPER.md single-axis form, {name}: {w:.1e}"));
+        v.check(
+            w <= 1e-5,
+            format!("reference with Ω = 0 vs PAPER.md single-axis form, {name}: {w:.1e}"),
+        );
     }
     // 3: PAPER.md's form on the nonlinear model at the equator, sea level.
     let mut eq = p.clone();
@@ -287,7 +385,9 @@ pub fn one_hour_schuler(p: &Parameters, defect: Defect) -> Verdict {
     eq.height_m = 0.0;
     let eq_site = Site::of(&eq);
     for (name, c) in one_hour_cases() {
-        let Some((axis, law)) = schuler_law(&eq_site, &c) else { continue };
+        let Some((axis, law)) = schuler_law(&eq_site, &c) else {
+            continue;
+        };
         let got = run_case(&eq, &c, Terms::default(), defect, &times);
         let horiz: Vec<Vector3<f64>> = got.iter().map(|x| Vector3::new(x.x, x.y, 0.0)).collect();
         let pred: Vec<Vector3<f64>> = times.iter().map(|&t| unit(axis, law(t))).collect();
@@ -297,7 +397,10 @@ pub fn one_hour_schuler(p: &Parameters, defect: Defect) -> Verdict {
             || (c.gyro_bias_rps.y != 0.0)
             || (c.d_pos_ned_m.y != 0.0);
         if decoupled {
-            v.check(w <= 1e-2, format!("equator, PAPER.md single-axis form, {name}: worst {w:.1e}"));
+            v.check(
+                w <= 1e-2,
+                format!("equator, PAPER.md single-axis form, {name}: worst {w:.1e}"),
+            );
         } else {
             v.note(format!("equator, PAPER.md single-axis form, {name}: deviation {w:.1e} (Earth-rate coupling, not asserted)"));
         }
@@ -315,7 +418,11 @@ pub struct IntegratorErrors {
 }
 
 /// Runs perfect sensors with a perfect initial state to each of `times_s`.
-pub fn perfect_sensor_errors(p: &Parameters, defect: Defect, times_s: &[f64]) -> Vec<IntegratorErrors> {
+pub fn perfect_sensor_errors(
+    p: &Parameters,
+    defect: Defect,
+    times_s: &[f64],
+) -> Vec<IntegratorErrors> {
     let cfg = config_with(p, &[], Terms::default(), defect);
     let mut run = Run::new(cfg.clone(), 0);
     times_s
@@ -353,10 +460,19 @@ pub fn perfect_sensors(p: &Parameters, defect: Defect) -> Verdict {
         q.truth_trajectory = traj;
         let e = perfect_sensor_errors(&q, defect, &[20.0, 3600.0]);
         let (a, b) = (e[0].ins_vs_truth_m.norm(), e[1].ins_vs_truth_m.norm());
-        v.check(a <= 1e-6, format!("{label}: |INS − truth| at 20 s = {a:.2e} m ≤ 1e-6 m"));
-        v.check(b <= 1e-3, format!("{label}: |INS − truth| at 1 h = {b:.2e} m ≤ 1e-3 m"));
+        v.check(
+            a <= 1e-6,
+            format!("{label}: |INS − truth| at 20 s = {a:.2e} m ≤ 1e-6 m"),
+        );
+        v.check(
+            b <= 1e-3,
+            format!("{label}: |INS − truth| at 1 h = {b:.2e} m ≤ 1e-3 m"),
+        );
         if traj == 1 {
-            let (c, d) = (e[0].truth_vs_reference_m.norm(), e[1].truth_vs_reference_m.norm());
+            let (c, d) = (
+                e[0].truth_vs_reference_m.norm(),
+                e[1].truth_vs_reference_m.norm(),
+            );
             v.check(
                 c <= TURN_TRUTH_BOUND_20S_M,
                 format!("turn: |truth mechanization − RK4 reference| at 20 s = {c:.2e} m ≤ {TURN_TRUTH_BOUND_20S_M:.1e} m"),
@@ -383,7 +499,16 @@ pub fn closed_form_variance(
     comparisons: usize,
 ) -> Verdict {
     let cfg = config_with(p, &[source], Terms::default(), defect);
-    closed_form_variance_of(p, &cfg, source, &format!("defect {defect:?}"), runs, times_s, alpha, comparisons)
+    closed_form_variance_of(
+        p,
+        &cfg,
+        source,
+        &format!("defect {defect:?}"),
+        runs,
+        times_s,
+        alpha,
+        comparisons,
+    )
 }
 
 /// As [`closed_form_variance`], with the Monte Carlo run on a given (possibly deliberately
@@ -407,7 +532,9 @@ pub fn closed_form_variance_of(
     let a = alpha / comparisons as f64;
     for (k, &t) in times_s.iter().enumerate() {
         for axis in 0..3 {
-            let Some(var) = laws::position_variance(p, source, axis, t) else { continue };
+            let Some(var) = laws::position_variance(p, source, axis, t) else {
+                continue;
+            };
             let x = s.pos(k, axis);
             let stat: f64 = x.iter().map(|e| e * e).sum::<f64>() / var;
             let pv = chi2_two_sided_p(stat, runs as f64);
@@ -428,7 +555,11 @@ pub fn closed_form_variance_of(
 pub fn closed_form_comparisons(p: &Parameters, source: Source, times_s: &[f64]) -> usize {
     times_s
         .iter()
-        .map(|&t| (0..3).filter(|&a| laws::position_variance(p, source, a, t).is_some()).count())
+        .map(|&t| {
+            (0..3)
+                .filter(|&a| laws::position_variance(p, source, a, t).is_some())
+                .count()
+        })
         .sum()
 }
 
@@ -440,7 +571,13 @@ pub const GROWTH_SOURCES: usize = 8;
 /// independent and the regression's standard error means what it says); the (1 − α)
 /// Student-t interval of the slope must contain `expected`, α = [`ALPHA_GROWTH`] /
 /// [`GROWTH_SOURCES`].
-pub fn growth_exponent(p: &Parameters, source: Source, expected: f64, defect: Defect, runs: u64) -> Verdict {
+pub fn growth_exponent(
+    p: &Parameters,
+    source: Source,
+    expected: f64,
+    defect: Defect,
+    runs: u64,
+) -> Verdict {
     let alpha = ALPHA_GROWTH / GROWTH_SOURCES as f64;
     let mut v = Verdict::new(format!(
         "{} alone: growth exponent {expected} (α = {alpha:.1e}, defect {defect:?})",
@@ -491,10 +628,24 @@ pub const CLOSED_FORM_RUNS: u64 = 1000;
 
 /// The closed-form check of one source as the pass test runs it, on `cfg` (the model, or a
 /// deliberately mis-scaled one) with the prediction from `p`: same α, runs and times.
-pub fn closed_form_check(p: &Parameters, cfg: &std::sync::Arc<inscoast::ModelConfig>, source: Source, label: &str) -> Verdict {
+pub fn closed_form_check(
+    p: &Parameters,
+    cfg: &std::sync::Arc<inscoast::ModelConfig>,
+    source: Source,
+    label: &str,
+) -> Verdict {
     let alpha = closed_form_alpha(CLOSED_FORM_SOURCES.len());
     let n = closed_form_comparisons(p, source, &CLOSED_FORM_TIMES);
-    closed_form_variance_of(p, cfg, source, label, CLOSED_FORM_RUNS, &CLOSED_FORM_TIMES, alpha, n)
+    closed_form_variance_of(
+        p,
+        cfg,
+        source,
+        label,
+        CLOSED_FORM_RUNS,
+        &CLOSED_FORM_TIMES,
+        alpha,
+        n,
+    )
 }
 
 /// Allan checks: α share of each (ALPHA_NOISE_MODEL / 10), independent series and samples.
@@ -539,7 +690,13 @@ pub const TILT_AND_GYRO: [Source; 5] = [
 /// bounds any correlation between them); the probability that a fresh seed puts the ratio
 /// below 100 is then Φ(−ln(ratio/100)/se), which the verdict reports and requires to be below
 /// `alpha` — so the α claim is itself checked, not assumed.
-pub fn vertical_below_horizontal(p: &Parameters, source: Source, defect: Defect, runs: u64, alpha: f64) -> Verdict {
+pub fn vertical_below_horizontal(
+    p: &Parameters,
+    source: Source,
+    defect: Defect,
+    runs: u64,
+    alpha: f64,
+) -> Verdict {
     let mut v = Verdict::new(format!(
         "{} alone: vertical ≥ 100× below horizontal (defect {defect:?})",
         source.name()
@@ -555,7 +712,10 @@ pub fn vertical_below_horizontal(p: &Parameters, source: Source, defect: Defect,
             let m = inscoast::stats::Moments::of(&xs);
             (m.variance() / xs.len() as f64).sqrt() / m.mean
         };
-        let hs: Vec<f64> = s.at[k].iter().map(|e| e.pos_ned_m.x.powi(2) + e.pos_ned_m.y.powi(2)).collect();
+        let hs: Vec<f64> = s.at[k]
+            .iter()
+            .map(|e| e.pos_ned_m.x.powi(2) + e.pos_ned_m.y.powi(2))
+            .collect();
         let zs: Vec<f64> = s.at[k].iter().map(|e| e.pos_ned_m.z.powi(2)).collect();
         let se = 0.5 * (rel_se(hs) + rel_se(zs));
         let p_fail = statrs::distribution::ContinuousCDF::cdf(&normal, -(ratio / 100.0).ln() / se);
@@ -576,13 +736,21 @@ pub fn vertical_below_horizontal(p: &Parameters, source: Source, defect: Defect,
 /// One sensor-error time series of one axis: the corrupted minus the perfect sample (the
 /// perfect sample is zero, and scale factor and misalignment are off, so corrupt(0) is the
 /// error itself), from the library's own error model and streams.
-pub fn sensor_error_series(cfg: &inscoast::ModelConfig, sensor: laws::Sensor, run_index: u64, n: usize) -> (Vec<f64>, Vec<f64>) {
+pub fn sensor_error_series(
+    cfg: &inscoast::ModelConfig,
+    sensor: laws::Sensor,
+    run_index: u64,
+    n: usize,
+) -> (Vec<f64>, Vec<f64>) {
     use inscoast::imu_error::ImuErrors;
     use inscoast::mechanization::ImuSample;
     use inscoast::rng::Streams;
     let mut streams = Streams::new(cfg.seed, run_index);
     let mut imu = ImuErrors::new(cfg, &mut streams);
-    let zero = ImuSample { f_b_mps2: Vector3::zeros(), w_ib_b_rps: Vector3::zeros() };
+    let zero = ImuSample {
+        f_b_mps2: Vector3::zeros(),
+        w_ib_b_rps: Vector3::zeros(),
+    };
     let mut total = Vec::with_capacity(n);
     let mut gm = Vec::with_capacity(n);
     for _ in 0..n {
@@ -605,7 +773,13 @@ pub fn sensor_error_series(cfg: &inscoast::ModelConfig, sensor: laws::Sensor, ru
 /// (white σ² per sample, Gauss–Markov AR(1) with φ = e^(−dt/τ) started in steady state,
 /// random walk with step variance s²), from the autocovariance: for a stationary part
 /// AVAR = Var(ȳ) − Cov(ȳ₁, ȳ₂); for the random walk (2m² + 1)/(6m) s².
-pub fn exact_allan_variance(noise: &laws::Noise, white: bool, gm: bool, rrw: bool, m: usize) -> f64 {
+pub fn exact_allan_variance(
+    noise: &laws::Noise,
+    white: bool,
+    gm: bool,
+    rrw: bool,
+    m: usize,
+) -> f64 {
     let mf = m as f64;
     let mut a = 0.0;
     if white {
@@ -652,17 +826,30 @@ pub fn allan_deviation(
     use inscoast::stats::{overlapping_allan_variance, students_t_quantile};
     use rayon::prelude::*;
     let names: Vec<&str> = sources.iter().map(|s| s.name()).collect();
-    let mut v = Verdict::new(format!("Allan deviation of {} ({sensor:?}, defect {defect:?})", names.join(" + ")));
+    let mut v = Verdict::new(format!(
+        "Allan deviation of {} ({sensor:?}, defect {defect:?})",
+        names.join(" + ")
+    ));
     let cfg = config_with(p, sources, Terms::default(), defect);
     let noise = laws::Noise::of(p, sensor);
     let has = |s: Source| sources.contains(&s);
     let (white, gm, rrw) = match sensor {
-        laws::Sensor::Gyro => (has(Source::GyroWhite), has(Source::GyroGaussMarkov), has(Source::GyroRateRandomWalk)),
-        laws::Sensor::Accel => (has(Source::AccelWhite), has(Source::AccelGaussMarkov), has(Source::AccelRateRandomWalk)),
+        laws::Sensor::Gyro => (
+            has(Source::GyroWhite),
+            has(Source::GyroGaussMarkov),
+            has(Source::GyroRateRandomWalk),
+        ),
+        laws::Sensor::Accel => (
+            has(Source::AccelWhite),
+            has(Source::AccelGaussMarkov),
+            has(Source::AccelRateRandomWalk),
+        ),
     };
     // Cluster sizes: a log grid up to n/50 (so each estimate has ≥ ~30 degrees of freedom
     // and the replicate mean is close to normal), plus a fine grid around the Gauss–Markov τ.
-    let mut ms: Vec<usize> = (0..=40).map(|i| (10f64.powf(i as f64 * 0.1)).round() as usize).collect();
+    let mut ms: Vec<usize> = (0..=40)
+        .map(|i| (10f64.powf(i as f64 * 0.1)).round() as usize)
+        .collect();
     if gm {
         let tau_m = noise.gm_tau_s / noise.dt_s;
         ms.extend((0..=24).map(|i| (tau_m * 0.3 * 10f64.powf(i as f64 * 0.05)).round() as usize));
@@ -676,7 +863,11 @@ pub fn allan_deviation(
         .collect();
     let est: Vec<Vec<f64>> = series
         .par_iter()
-        .map(|y| ms.iter().map(|&m| overlapping_allan_variance(y, m).expect("long enough")).collect())
+        .map(|y| {
+            ms.iter()
+                .map(|&m| overlapping_allan_variance(y, m).expect("long enough"))
+                .collect()
+        })
         .collect();
     let k = replicates as f64;
     let comparisons = ms.len() + 2;
@@ -693,34 +884,57 @@ pub fn allan_deviation(
         let ok = t.abs() <= tq;
         within += usize::from(ok);
         if !ok || j % 8 == 0 {
-            v.check(ok, format!(
-                "τ = {:>8.3} s: ADEV {:.4e} vs exact {:.4e} (t = {t:+.2}, |t| ≤ {tq:.2})",
-                m as f64 * noise.dt_s, mo.mean.sqrt(), exact.sqrt()
-            ));
+            v.check(
+                ok,
+                format!(
+                    "τ = {:>8.3} s: ADEV {:.4e} vs exact {:.4e} (t = {t:+.2}, |t| ≤ {tq:.2})",
+                    m as f64 * noise.dt_s,
+                    mo.mean.sqrt(),
+                    exact.sqrt()
+                ),
+            );
         }
     }
-    v.check(within == ms.len(), format!("{within} of {} cluster times agree with the exact curve (α per comparison {a:.1e})", ms.len()));
+    v.check(
+        within == ms.len(),
+        format!(
+            "{within} of {} cluster times agree with the exact curve (α per comparison {a:.1e})",
+            ms.len()
+        ),
+    );
     let slope = |m1: usize, m2: usize| -> Option<(f64, f64)> {
         let i1 = ms.iter().position(|&m| m == m1)?;
         let i2 = ms.iter().position(|&m| m == m2)?;
         // Per-replicate slope of log ADEV, then the t interval of their mean.
-        let ss: Vec<f64> = est.iter().map(|e| 0.5 * (e[i2] / e[i1]).ln() / ((m2 as f64) / (m1 as f64)).ln()).collect();
+        let ss: Vec<f64> = est
+            .iter()
+            .map(|e| 0.5 * (e[i2] / e[i1]).ln() / ((m2 as f64) / (m1 as f64)).ln())
+            .collect();
         let mo = inscoast::stats::Moments::of(&ss);
         Some((mo.mean, mo.std_dev() / k.sqrt()))
     };
     if white && !gm && !rrw {
         if let Some((s, se)) = slope(1, 100) {
-            v.check((s + 0.5).abs() <= tq * se, format!("white: slope of log ADEV over τ = dt..100 dt {s:.4} ± {se:.4}, ∋ −½"));
+            v.check(
+                (s + 0.5).abs() <= tq * se,
+                format!("white: slope of log ADEV over τ = dt..100 dt {s:.4} ± {se:.4}, ∋ −½"),
+            );
         }
     }
     if rrw && !white && !gm {
         if let Some((s, se)) = slope(100, 1000) {
             // Exact slope of (2m²+1)/(6m) between 100 and 1000 is ½ up to 5e-5.
-            v.check((s - 0.5).abs() <= tq * se + 1e-4, format!("rate random walk: slope over τ = 100 dt..1000 dt {s:.4} ± {se:.4}, ∋ +½"));
+            v.check(
+                (s - 0.5).abs() <= tq * se + 1e-4,
+                format!("rate random walk: slope over τ = 100 dt..1000 dt {s:.4} ± {se:.4}, ∋ +½"),
+            );
         }
     }
     if gm && !white && !rrw {
-        let (imax, _) = mean_curve.iter().enumerate().fold((0, 0.0), |b, (i, &x)| if x > b.1 { (i, x) } else { b });
+        let (imax, _) = mean_curve
+            .iter()
+            .enumerate()
+            .fold((0, 0.0), |b, (i, &x)| if x > b.1 { (i, x) } else { b });
         let t_peak = ms[imax] as f64 * noise.dt_s;
         let tau = noise.gm_tau_s;
         v.check(
@@ -736,7 +950,14 @@ pub fn allan_deviation(
 /// series of `n` samples started in steady state; two-sided t test at `alpha`. The
 /// autocorrelation is taken about the known mean 0, which avoids the O(τ/T) bias of the
 /// sample mean.
-pub fn gm_autocorrelation(p: &Parameters, sensor: laws::Sensor, defect: Defect, replicates: u64, n: usize, alpha: f64) -> Verdict {
+pub fn gm_autocorrelation(
+    p: &Parameters,
+    sensor: laws::Sensor,
+    defect: Defect,
+    replicates: u64,
+    n: usize,
+    alpha: f64,
+) -> Verdict {
     use inscoast::stats::{autocorrelation_about, students_t_quantile};
     use rayon::prelude::*;
     let mut q = p.clone();
@@ -751,12 +972,18 @@ pub fn gm_autocorrelation(p: &Parameters, sensor: laws::Sensor, defect: Defect, 
     let expected = (-(lag as f64) * noise.dt_s / noise.gm_tau_s).exp();
     let rs: Vec<f64> = (0..replicates)
         .into_par_iter()
-        .map(|r| autocorrelation_about(&sensor_error_series(&cfg, sensor, r, n).1, lag, 0.0).expect("long series"))
+        .map(|r| {
+            autocorrelation_about(&sensor_error_series(&cfg, sensor, r, n).1, lag, 0.0)
+                .expect("long series")
+        })
         .collect();
     let mo = inscoast::stats::Moments::of(&rs);
     let se = mo.std_dev() / (replicates as f64).sqrt();
     let tq = students_t_quantile(1.0 - alpha / 2.0, replicates as f64 - 1.0);
-    let mut v = Verdict::new(format!("{} autocorrelation at lag τ (defect {defect:?})", source.name()));
+    let mut v = Verdict::new(format!(
+        "{} autocorrelation at lag τ (defect {defect:?})",
+        source.name()
+    ));
     v.check(
         (mo.mean - expected).abs() <= tq * se,
         format!(
@@ -800,12 +1027,20 @@ pub fn dropped_term_prediction(p: &Parameters, term: Term, t_s: f64) -> (Vector3
     use inscoast::earth::{Local, earth_rate_ned_rps};
     let site = Site::of(p);
     let (speed, rate, h0) = if p.truth_trajectory == 1 {
-        (p.turn_speed_mps, p.turn_rate_dps.to_radians(), p.turn_heading_deg.to_radians())
+        (
+            p.turn_speed_mps,
+            p.turn_rate_dps.to_radians(),
+            p.turn_heading_deg.to_radians(),
+        )
     } else {
         (0.0, 0.0, 0.0)
     };
     let full = Local::new(site.lat_rad, site.height_m, &Terms::default());
-    let ellipsoid = Local::new(site.lat_rad, site.height_m, &Term::GravityHeightCorrection.terms_without());
+    let ellipsoid = Local::new(
+        site.lat_rad,
+        site.height_m,
+        &Term::GravityHeightCorrection.terms_without(),
+    );
     let w_ie = earth_rate_ned_rps(site.lat_rad.sin(), site.lat_rad.cos());
     let vel = |t: f64| {
         let (s, c) = (h0 + rate * t).sin_cos();
@@ -819,7 +1054,11 @@ pub fn dropped_term_prediction(p: &Parameters, term: Term, t_s: f64) -> (Vector3
     };
     let h = 1e-3;
     let steps = (t_s / h).round() as usize;
-    let (mut dr, mut dv, mut psi) = (Vector3::zeros(), Vector3::<f64>::zeros(), Vector3::<f64>::zeros());
+    let (mut dr, mut dv, mut psi) = (
+        Vector3::zeros(),
+        Vector3::<f64>::zeros(),
+        Vector3::<f64>::zeros(),
+    );
     let mut max_term = 0.0f64;
     for i in 0..steps {
         let t = (i as f64 + 0.5) * h;
@@ -830,7 +1069,10 @@ pub fn dropped_term_prediction(p: &Parameters, term: Term, t_s: f64) -> (Vector3
                 let w_en = full.transport_rate(&v);
                 (w_en.cross(&v), w_en)
             }
-            Term::GravityHeightCorrection => (ellipsoid.gravity_ned_mps2 - full.gravity_ned_mps2, Vector3::zeros()),
+            Term::GravityHeightCorrection => (
+                ellipsoid.gravity_ned_mps2 - full.gravity_ned_mps2,
+                Vector3::zeros(),
+            ),
         };
         max_term = max_term.max(acc.norm().max(rate_err.norm() * site.g_mps2));
         let a = acc + psi.cross(&force(t));
@@ -848,7 +1090,11 @@ pub fn dropped_term_prediction(p: &Parameters, term: Term, t_s: f64) -> (Vector3
 /// rest at 1000 m. No α: deterministic.
 pub fn dropped_term(p: &Parameters, term: Term) -> Verdict {
     let mut q = p.clone();
-    q.truth_trajectory = if term == Term::GravityHeightCorrection { 0 } else { 1 };
+    q.truth_trajectory = if term == Term::GravityHeightCorrection {
+        0
+    } else {
+        1
+    };
     let mut v = Verdict::new(format!("INS without {term:?}"));
     let t = 20.0;
     let cfg = config_with(&q, &[], term.terms_without(), Defect::None);
@@ -861,7 +1107,19 @@ pub fn dropped_term(p: &Parameters, term: Term) -> Verdict {
         0.5 * size * t * t, pred.x, pred.y, pred.z, got.x, got.y, got.z
     ));
     let rel = (got - pred).norm() / pred.norm();
-    v.check(rel <= 0.1, format!("measured within 10 % of the first-order prediction: {:.2} %", 100.0 * rel));
-    v.check(got.norm() >= 1e-3, format!("|error| = {:.3e} m ≥ 1e-3 m = 1000 × the full model's bound", got.norm()));
+    v.check(
+        rel <= 0.1,
+        format!(
+            "measured within 10 % of the first-order prediction: {:.2} %",
+            100.0 * rel
+        ),
+    );
+    v.check(
+        got.norm() >= 1e-3,
+        format!(
+            "|error| = {:.3e} m ≥ 1e-3 m = 1000 × the full model's bound",
+            got.norm()
+        ),
+    );
     v
 }

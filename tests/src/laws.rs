@@ -9,7 +9,9 @@
 //! Schuler period (84 min): at 20 s the Schuler and Earth-rate corrections are ~1e-4 of the
 //! leading term. Each variance is per axis, zero mean.
 
-use inscoast::earth::{G0_MPS2, OMEGA_IE_RPS, gravity_ned_mps2, meridian_radius_m, transverse_radius_m};
+use inscoast::earth::{
+    G0_MPS2, OMEGA_IE_RPS, gravity_ned_mps2, meridian_radius_m, transverse_radius_m,
+};
 use inscoast::{Parameters, Source};
 
 /// The stationary site of a parameter set.
@@ -189,7 +191,9 @@ pub fn position_variance(p: &Parameters, source: Source, axis: usize, t: f64) ->
             sq(0.5 * g * p.init_pitch_sigma_deg.to_radians() * t * t)
                 + sq(g * site.omega_h_rps() * p.init_yaw_sigma_deg.to_radians() * t.powi(3) / 6.0)
         }
-        Source::InitAttitude if axis == 1 => sq(0.5 * g * p.init_roll_sigma_deg.to_radians() * t * t),
+        Source::InitAttitude if axis == 1 => {
+            sq(0.5 * g * p.init_roll_sigma_deg.to_radians() * t * t)
+        }
         Source::AccelTurnOn => sq(0.5 * ac.turn_on_sigma * t * t),
         Source::GyroTurnOn if axis == 0 => {
             sq(g * gy.turn_on_sigma * t.powi(3) / 6.0)
@@ -232,12 +236,12 @@ mod tests {
         // the accelerometer; for t ≪ τ it is a random walk: σ² → q² t⁵/20.
         let mut n = Noise::of(&Parameters::default(), Sensor::Accel);
         n.gm_tau_s = 0.01;
-        let t = 200.0;
+        let t: f64 = 200.0;
         let white = (n.gm_density * n.gm_tau_s).powi(2) * t.powi(3) / 3.0;
         let v = gm_position_variance(&n, Sensor::Accel, 9.8, t);
         assert!((v / white - 1.0).abs() < 1e-3, "{}", v / white);
         n.gm_tau_s = 1e6;
-        let t = 5.0;
+        let t: f64 = 5.0;
         let rw = n.gm_density.powi(2) * t.powi(5) / 20.0;
         let v = gm_position_variance(&n, Sensor::Accel, 9.8, t);
         assert!((v / rw - 1.0).abs() < 1e-5, "{}", v / rw);

@@ -114,7 +114,10 @@ impl Verdict {
 
     /// Panics with the whole report unless the verdict failed (the detector tripped).
     pub fn assert_tripped(&self) {
-        assert!(!self.passed, "detector did not trip on the defective model:\n{self}");
+        assert!(
+            !self.passed,
+            "detector did not trip on the defective model:\n{self}"
+        );
         println!("tripped as it should:\n{self}");
     }
 }

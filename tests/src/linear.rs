@@ -51,7 +51,11 @@ impl LinearModel {
     pub fn without_earth_rate(mut self) -> Self {
         self.w_ie = Vector3::zeros();
         self.dw_ie_dn = Vector3::zeros();
-        self.dgamma = [Vector3::zeros(), Vector3::zeros(), Vector3::new(0.0, 0.0, self.dgamma[2].z)];
+        self.dgamma = [
+            Vector3::zeros(),
+            Vector3::zeros(),
+            Vector3::new(0.0, 0.0, self.dgamma[2].z),
+        ];
         self
     }
 }

@@ -3,9 +3,9 @@
 //! Runs are independent and keyed by (seed, run index), so the collected numbers are the same
 //! whatever the thread pool; results are gathered in run order.
 
-use inscoast::{ModelConfig, NavErrors, Parameters, Run, Source, SourceSet};
 use inscoast::earth::Terms;
 use inscoast::mechanization::Defect;
+use inscoast::{ModelConfig, NavErrors, Parameters, Run, Source, SourceSet};
 use rayon::prelude::*;
 use std::sync::Arc;
 
@@ -15,7 +15,12 @@ pub fn config(p: &Parameters, sources: &[Source]) -> Arc<ModelConfig> {
 }
 
 /// As [`config`] with mechanization terms and a seeded defect.
-pub fn config_with(p: &Parameters, sources: &[Source], terms: Terms, defect: Defect) -> Arc<ModelConfig> {
+pub fn config_with(
+    p: &Parameters,
+    sources: &[Source],
+    terms: Terms,
+    defect: Defect,
+) -> Arc<ModelConfig> {
     Arc::new(
         ModelConfig::with_options(p, SourceSet::of(sources), terms, defect)
             .unwrap_or_else(|e| panic!("test configuration refused: {e}")),
@@ -54,13 +59,23 @@ impl Samples {
     /// Horizontal RMS sqrt(mean(N² + E²)) at time index `k`.
     pub fn horizontal_rms(&self, k: usize) -> f64 {
         let n = self.at[k].len() as f64;
-        (self.at[k].iter().map(|e| e.pos_ned_m.x.powi(2) + e.pos_ned_m.y.powi(2)).sum::<f64>() / n).sqrt()
+        (self.at[k]
+            .iter()
+            .map(|e| e.pos_ned_m.x.powi(2) + e.pos_ned_m.y.powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt()
     }
 
     /// Vertical RMS at time index `k`.
     pub fn vertical_rms(&self, k: usize) -> f64 {
         let n = self.at[k].len() as f64;
-        (self.at[k].iter().map(|e| e.pos_ned_m.z.powi(2)).sum::<f64>() / n).sqrt()
+        (self.at[k]
+            .iter()
+            .map(|e| e.pos_ned_m.z.powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt()
     }
 }
 
@@ -101,7 +116,12 @@ pub fn monte_carlo(cfg: &Arc<ModelConfig>, first: u64, n: u64, times_s: &[f64]) 
 /// Independent Monte Carlo per time: time `k` uses its own `n` runs (run indices
 /// `first + k·n ..`), so estimates at different times are statistically independent — what
 /// a regression across times needs for its standard errors to mean anything.
-pub fn independent_per_time(cfg: &Arc<ModelConfig>, first: u64, n: u64, times_s: &[f64]) -> Samples {
+pub fn independent_per_time(
+    cfg: &Arc<ModelConfig>,
+    first: u64,
+    n: u64,
+    times_s: &[f64],
+) -> Samples {
     let at = times_s
         .iter()
         .enumerate()

@@ -22,7 +22,10 @@ fn same_seed_gives_identical_numbers_with_1_2_and_8_threads() {
     let results: Vec<Vec<Vec<NavErrors>>> = [1, 2, 8]
         .iter()
         .map(|&threads| {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool");
             pool.install(|| monte_carlo(&cfg, 0, 96, &times).at)
         })
         .collect();
@@ -68,13 +71,25 @@ fn switching_a_source_off_leaves_the_others_draws_unchanged() {
     let all = full(&p);
     let only = mc::config(&p, &[Source::GyroGaussMarkov]);
     let without_white = Arc::new(
-        ModelConfig::with_options(&p, SourceSet::ALL.without(Source::GyroWhite), Default::default(), Defect::None).expect("valid"),
+        ModelConfig::with_options(
+            &p,
+            SourceSet::ALL.without(Source::GyroWhite),
+            Default::default(),
+            Defect::None,
+        )
+        .expect("valid"),
     );
-    let mut runs: Vec<Run> = [all, only, without_white].into_iter().map(|c| Run::new(c, 3)).collect();
+    let mut runs: Vec<Run> = [all, only, without_white]
+        .into_iter()
+        .map(|c| Run::new(c, 3))
+        .collect();
     for r in &mut runs {
         r.step_n(1234);
     }
-    let gm: Vec<_> = runs.iter().map(|r| r.imu_errors().gyro.gauss_markov).collect();
+    let gm: Vec<_> = runs
+        .iter()
+        .map(|r| r.imu_errors().gyro.gauss_markov)
+        .collect();
     assert_ne!(gm[0], nalgebra::Vector3::zeros());
     assert_eq!(gm[0], gm[1]);
     assert_eq!(gm[0], gm[2]);
@@ -94,20 +109,35 @@ fn different_seeds_and_runs_are_independent() {
         monte_carlo(&full(&p), first, n, &times)
     };
     let base = samples(1, 0);
-    let others = [("seed 2", samples(2, 0)), ("seed 3", samples(3, 0)), ("seed 1, run i + 1", samples(1, 1))];
+    let others = [
+        ("seed 2", samples(2, 0)),
+        ("seed 3", samples(3, 0)),
+        ("seed 1, run i + 1", samples(1, 1)),
+    ];
     let alpha = ALPHA_SEEDS / 12.0;
     let mut v = Verdict::new("independence of seeds and runs");
     for (label, o) in &others {
         for axis in 0..3 {
-            let (r, p) = inscoast::stats::pearson_correlation(&base.pos(0, axis), &o.pos(0, axis)).expect("n ≥ 3");
-            v.check(p >= alpha, format!("seed 1 vs {label}, axis {}: r = {r:+.4}, p = {p:.3} ≥ α = {alpha:.1e}", ["N", "E", "D"][axis]));
+            let (r, p) = inscoast::stats::pearson_correlation(&base.pos(0, axis), &o.pos(0, axis))
+                .expect("n ≥ 3");
+            v.check(
+                p >= alpha,
+                format!(
+                    "seed 1 vs {label}, axis {}: r = {r:+.4}, p = {p:.3} ≥ α = {alpha:.1e}",
+                    ["N", "E", "D"][axis]
+                ),
+            );
         }
     }
     // Horizontal magnitudes too (not Gaussian, so the t test is approximate there; α still
     // applies in the large-n limit).
     for (label, o) in others.iter().take(3) {
-        let (r, p) = inscoast::stats::pearson_correlation(&base.horizontal(0), &o.horizontal(0)).expect("n ≥ 3");
-        v.check(p >= alpha, format!("seed 1 vs {label}, horizontal: r = {r:+.4}, p = {p:.3}"));
+        let (r, p) = inscoast::stats::pearson_correlation(&base.horizontal(0), &o.horizontal(0))
+            .expect("n ≥ 3");
+        v.check(
+            p >= alpha,
+            format!("seed 1 vs {label}, horizontal: r = {r:+.4}, p = {p:.3}"),
+        );
     }
     v.assert_passed();
 }

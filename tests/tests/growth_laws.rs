@@ -50,7 +50,8 @@ fn random_sources_alone_grow_with_their_power_law_exponent() {
 fn growth_exponent_check_rejects_the_wrong_exponent() {
     let p = checks::per_source_parameters();
     checks::growth_exponent(&p, Source::GyroWhite, 3.5, Defect::None, 400).assert_tripped();
-    checks::growth_exponent(&p, Source::GyroRateRandomWalk, 2.5, Defect::None, 400).assert_tripped();
+    checks::growth_exponent(&p, Source::GyroRateRandomWalk, 2.5, Defect::None, 400)
+        .assert_tripped();
     checks::growth_exponent(&p, Source::AccelWhite, 2.0, Defect::None, 400).assert_tripped();
 }
 
@@ -63,7 +64,15 @@ fn monte_carlo_variance_matches_the_closed_forms_per_source_and_axis() {
     let mut all = inscoast_verification::Verdict::new("Monte Carlo σ² vs PAPER.md laws");
     for s in checks::CLOSED_FORM_SOURCES {
         let n = checks::closed_form_comparisons(&p, s, &checks::CLOSED_FORM_TIMES);
-        all.merge(checks::closed_form_variance(&p, s, Defect::None, checks::CLOSED_FORM_RUNS, &checks::CLOSED_FORM_TIMES, alpha, n));
+        all.merge(checks::closed_form_variance(
+            &p,
+            s,
+            Defect::None,
+            checks::CLOSED_FORM_RUNS,
+            &checks::CLOSED_FORM_TIMES,
+            alpha,
+            n,
+        ));
     }
     all.assert_passed();
 }
@@ -77,7 +86,13 @@ fn tilt_and_gyro_errors_stay_two_orders_lower_vertically() {
     let alpha = inscoast_verification::ALPHA_VERTICAL / (3 * checks::TILT_AND_GYRO.len()) as f64;
     let mut all = inscoast_verification::Verdict::new("vertical vs horizontal");
     for s in checks::TILT_AND_GYRO {
-        all.merge(checks::vertical_below_horizontal(&p, s, Defect::None, 1000, alpha));
+        all.merge(checks::vertical_below_horizontal(
+            &p,
+            s,
+            Defect::None,
+            1000,
+            alpha,
+        ));
     }
     all.assert_passed();
 }

@@ -25,13 +25,22 @@ fn turn_truth_mechanization_converges_at_second_order() {
         p.truth_trajectory = 1;
         p.imu_rate_hz = rate;
         let e = checks::perfect_sensor_errors(&p, Defect::None, &[20.0, 3600.0]);
-        let (a, b) = (e[0].truth_vs_reference_m.norm(), e[1].truth_vs_reference_m.norm());
-        println!("{rate:>5} Hz: |truth − RK4 reference| = {a:.3e} m at 20 s, {b:.3e} m at 1 h (vertical {:.3e} m)", e[1].truth_vs_reference_m.z);
+        let (a, b) = (
+            e[0].truth_vs_reference_m.norm(),
+            e[1].truth_vs_reference_m.norm(),
+        );
+        println!(
+            "{rate:>5} Hz: |truth − RK4 reference| = {a:.3e} m at 20 s, {b:.3e} m at 1 h (vertical {:.3e} m)",
+            e[1].truth_vs_reference_m.z
+        );
         errs.push(a);
     }
     for w in errs.windows(2) {
         let r = w[0] / w[1];
-        assert!((3.5..=4.5).contains(&r), "halving dt should quarter the error, ratio {r:.2} ({errs:?})");
+        assert!(
+            (3.5..=4.5).contains(&r),
+            "halving dt should quarter the error, ratio {r:.2} ({errs:?})"
+        );
     }
 }
 

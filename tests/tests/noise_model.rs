@@ -28,12 +28,30 @@ fn allan_deviation_of_the_simulated_sensor_errors_matches_the_exact_curves() {
     let p = params();
     let mut all = Verdict::new("Allan deviation");
     for (sensor, white, gm, rrw) in [
-        (Sensor::Gyro, Source::GyroWhite, Source::GyroGaussMarkov, Source::GyroRateRandomWalk),
-        (Sensor::Accel, Source::AccelWhite, Source::AccelGaussMarkov, Source::AccelRateRandomWalk),
+        (
+            Sensor::Gyro,
+            Source::GyroWhite,
+            Source::GyroGaussMarkov,
+            Source::GyroRateRandomWalk,
+        ),
+        (
+            Sensor::Accel,
+            Source::AccelWhite,
+            Source::AccelGaussMarkov,
+            Source::AccelRateRandomWalk,
+        ),
     ] {
         // The study's sensor (white + Gauss–Markov), and each process alone for its shape.
         for sources in [vec![white, gm], vec![white], vec![gm], vec![rrw]] {
-            all.merge(checks::allan_deviation(&p, sensor, &sources, Defect::None, REPLICATES, SAMPLES, PART));
+            all.merge(checks::allan_deviation(
+                &p,
+                sensor,
+                &sources,
+                Defect::None,
+                REPLICATES,
+                SAMPLES,
+                PART,
+            ));
         }
     }
     all.assert_passed();
@@ -44,7 +62,14 @@ fn gauss_markov_autocorrelation_at_lag_tau_is_one_over_e() {
     let p = params();
     let mut all = Verdict::new("Gauss–Markov autocorrelation");
     for sensor in [Sensor::Gyro, Sensor::Accel] {
-        all.merge(checks::gm_autocorrelation(&p, sensor, Defect::None, REPLICATES, 400_000, PART));
+        all.merge(checks::gm_autocorrelation(
+            &p,
+            sensor,
+            Defect::None,
+            REPLICATES,
+            400_000,
+            PART,
+        ));
     }
     all.assert_passed();
 }

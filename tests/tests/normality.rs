@@ -12,7 +12,7 @@ use inscoast::{Parameters, Source};
 use inscoast_verification::mc::{config, monte_carlo};
 use inscoast_verification::{ALPHA_NORMALITY, Verdict, checks};
 use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
+use rand::rngs::StdRng;
 use rand_distr::{Distribution, Exp, LogNormal, Uniform};
 
 const PART: f64 = ALPHA_NORMALITY / 5.0;
@@ -71,16 +71,29 @@ fn signed_errors_of_linear_sources_are_gaussian_at_20_s() {
                 jb.p_value,
                 jb.statistic_urzua,
                 jb.p_value_urzua,
-                if jb.p_value < 0.05 || jb.p_value_urzua < 0.05 { "rejected" } else { "not rejected" }
+                if jb.p_value < 0.05 || jb.p_value_urzua < 0.05 {
+                    "rejected"
+                } else {
+                    "not rejected"
+                }
             ));
         }
     }
     let k_max = binomial_upper_critical(k_total, 0.05, PART);
     v.check(rej_plain <= k_max, format!("plain JB: {rej_plain} of {k_total} rejected at 5 %, ≤ {k_max} (Binomial critical count, α = {PART:.0e})"));
-    v.check(rej_urzua <= k_max, format!("Urzúa JB: {rej_urzua} of {k_total} rejected at 5 %, ≤ {k_max} (α = {PART:.0e})"));
+    v.check(
+        rej_urzua <= k_max,
+        format!("Urzúa JB: {rej_urzua} of {k_total} rejected at 5 %, ≤ {k_max} (α = {PART:.0e})"),
+    );
     let floor = PART / (2 * k_total) as f64;
     let min_p = pvals.iter().map(|x| x.2.min(x.3)).fold(1.0, f64::min);
-    v.check(min_p >= floor, format!("smallest p-value {min_p:.2e} ≥ {floor:.1e} (Bonferroni over {} tests)", 2 * k_total));
+    v.check(
+        min_p >= floor,
+        format!(
+            "smallest p-value {min_p:.2e} ≥ {floor:.1e} (Bonferroni over {} tests)",
+            2 * k_total
+        ),
+    );
     v.assert_passed();
 }
 
@@ -107,7 +120,13 @@ fn jb_rejection_rate_over_independent_seeds_is_nominal() {
     let a = PART / 2.0;
     for (label, r) in [("plain", rp), ("Urzúa", ru)] {
         let pv = binomial_two_sided_p(r, n, 0.05);
-        v.check(pv >= a, format!("{label}: {r} of {n} rejected at 5 % ({:.1} %), binomial p = {pv:.3} ≥ α = {a:.0e}", 100.0 * r as f64 / n as f64));
+        v.check(
+            pv >= a,
+            format!(
+                "{label}: {r} of {n} rejected at 5 % ({:.1} %), binomial p = {pv:.3} ≥ α = {a:.0e}",
+                100.0 * r as f64 / n as f64
+            ),
+        );
     }
     v.assert_passed();
 }
@@ -126,19 +145,45 @@ fn jarque_bera_has_power_against_non_gaussian_samples() {
         let jb = jarque_bera(&m.horizontal(0));
         v.check(
             jb.p_value < 0.05 && jb.p_value_urzua < 0.05,
-            format!("{} horizontal magnitude: JB {:.1} (p {:.1e}), Urzúa {:.1} (p {:.1e})", s.name(), jb.statistic, jb.p_value, jb.statistic_urzua, jb.p_value_urzua),
+            format!(
+                "{} horizontal magnitude: JB {:.1} (p {:.1e}), Urzúa {:.1} (p {:.1e})",
+                s.name(),
+                jb.statistic,
+                jb.p_value,
+                jb.statistic_urzua,
+                jb.p_value_urzua
+            ),
         );
     }
-    let mut rng = ChaCha8Rng::seed_from_u64(20);
+    let mut rng = StdRng::seed_from_u64(20);
     let n = RUNS as usize;
-    let uniform: Vec<f64> = Uniform::new(-1.0, 1.0).expect("range").sample_iter(&mut rng).take(n).collect();
-    let exp: Vec<f64> = Exp::new(1.0).expect("rate").sample_iter(&mut rng).take(n).collect();
-    let lognormal: Vec<f64> = LogNormal::new(0.0, 0.5).expect("σ").sample_iter(&mut rng).take(n).collect();
-    for (label, xs) in [("uniform", uniform), ("exponential", exp), ("lognormal σ = 0.5", lognormal)] {
+    let uniform: Vec<f64> = Uniform::new(-1.0, 1.0)
+        .expect("range")
+        .sample_iter(&mut rng)
+        .take(n)
+        .collect();
+    let exp: Vec<f64> = Exp::new(1.0)
+        .expect("rate")
+        .sample_iter(&mut rng)
+        .take(n)
+        .collect();
+    let lognormal: Vec<f64> = LogNormal::new(0.0, 0.5)
+        .expect("σ")
+        .sample_iter(&mut rng)
+        .take(n)
+        .collect();
+    for (label, xs) in [
+        ("uniform", uniform),
+        ("exponential", exp),
+        ("lognormal σ = 0.5", lognormal),
+    ] {
         let jb = jarque_bera(&xs);
         v.check(
             jb.p_value < 0.05 && jb.p_value_urzua < 0.05,
-            format!("{label} sample of {n}: JB {:.1} (p {:.1e}), Urzúa {:.1} (p {:.1e})", jb.statistic, jb.p_value, jb.statistic_urzua, jb.p_value_urzua),
+            format!(
+                "{label} sample of {n}: JB {:.1} (p {:.1e}), Urzúa {:.1} (p {:.1e})",
+                jb.statistic, jb.p_value, jb.statistic_urzua, jb.p_value_urzua
+            ),
         );
     }
     v.assert_passed();
