@@ -228,7 +228,10 @@ pub fn short_term_exactness(p: &Parameters, defect: Defect) -> Verdict {
 }
 
 /// PAPER.md's single-axis Schuler form of one case on the axis it acts on.
-fn schuler_law(site: &Site, c: &Case) -> Option<(usize, Box<dyn Fn(f64) -> f64>)> {
+/// A closed form of time on one axis.
+type AxisLaw = (usize, Box<dyn Fn(f64) -> f64>);
+
+fn schuler_law(site: &Site, c: &Case) -> Option<AxisLaw> {
     let g = site.g_mps2;
     // (b_a + g δθ)(1 − cos ω t)/ω², δv₀ sin(ω t)/ω, R b_g (t − sin(ω t)/ω), δr₀.
     let w = |axis: usize| site.schuler_rps(axis);
@@ -663,12 +666,13 @@ pub fn closed_form_alpha(parts: usize) -> f64 {
 /// the sources the study does not have (turn-on bias, rate random walk), chosen to be of the
 /// same order as the study's Table 2 terms.
 pub fn per_source_parameters() -> Parameters {
-    let mut p = Parameters::default();
-    p.accel_turnon_sigma_g = 1e-3;
-    p.gyro_turnon_sigma_dps = 0.01;
-    p.accel_rrw_g_per_rts = 1e-3;
-    p.gyro_rrw_dps_per_rts = 0.01;
-    p
+    Parameters {
+        accel_turnon_sigma_g: 1e-3,
+        gyro_turnon_sigma_dps: 0.01,
+        accel_rrw_g_per_rts: 1e-3,
+        gyro_rrw_dps_per_rts: 0.01,
+        ..Parameters::default()
+    }
 }
 
 /// Sources whose vertical error must stay two orders below the horizontal: tilt and gyro.
@@ -913,22 +917,26 @@ pub fn allan_deviation(
         let mo = inscoast::stats::Moments::of(&ss);
         Some((mo.mean, mo.std_dev() / k.sqrt()))
     };
-    if white && !gm && !rrw {
-        if let Some((s, se)) = slope(1, 100) {
-            v.check(
-                (s + 0.5).abs() <= tq * se,
-                format!("white: slope of log ADEV over τ = dt..100 dt {s:.4} ± {se:.4}, ∋ −½"),
-            );
-        }
+    if white
+        && !gm
+        && !rrw
+        && let Some((s, se)) = slope(1, 100)
+    {
+        v.check(
+            (s + 0.5).abs() <= tq * se,
+            format!("white: slope of log ADEV over τ = dt..100 dt {s:.4} ± {se:.4}, ∋ −½"),
+        );
     }
-    if rrw && !white && !gm {
-        if let Some((s, se)) = slope(100, 1000) {
-            // Exact slope of (2m²+1)/(6m) between 100 and 1000 is ½ up to 5e-5.
-            v.check(
-                (s - 0.5).abs() <= tq * se + 1e-4,
-                format!("rate random walk: slope over τ = 100 dt..1000 dt {s:.4} ± {se:.4}, ∋ +½"),
-            );
-        }
+    if rrw
+        && !white
+        && !gm
+        && let Some((s, se)) = slope(100, 1000)
+    {
+        // Exact slope of (2m²+1)/(6m) between 100 and 1000 is ½ up to 5e-5.
+        v.check(
+            (s - 0.5).abs() <= tq * se + 1e-4,
+            format!("rate random walk: slope over τ = 100 dt..1000 dt {s:.4} ± {se:.4}, ∋ +½"),
+        );
     }
     if gm && !white && !rrw {
         let (imax, _) = mean_curve

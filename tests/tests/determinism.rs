@@ -39,8 +39,10 @@ fn same_seed_gives_identical_numbers_with_1_2_and_8_threads() {
 /// save/restore in the middle: identical errors, bit for bit.
 #[test]
 fn a_run_does_not_depend_on_how_it_is_stepped_or_checkpointed() {
-    let mut p = Parameters::default();
-    p.truth_trajectory = 1;
+    let p = Parameters {
+        truth_trajectory: 1,
+        ..Parameters::default()
+    };
     let cfg = full(&p);
     let mut a = Run::new(cfg.clone(), 7);
     for _ in 0..2000 {
@@ -104,8 +106,10 @@ fn different_seeds_and_runs_are_independent() {
     let n = 1000u64;
     let times = [20.0];
     let samples = |seed: i32, first: u64| {
-        let mut p = Parameters::default();
-        p.seed = seed;
+        let p = Parameters {
+            seed,
+            ..Parameters::default()
+        };
         monte_carlo(&full(&p), first, n, &times)
     };
     let base = samples(1, 0);

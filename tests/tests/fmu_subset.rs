@@ -139,11 +139,13 @@ fn the_packaged_fmu_gives_the_librarys_numbers_bit_for_bit() {
     let times: Vec<f64> = (1..=20).map(f64::from).collect();
     for (label, p) in [
         ("study", Parameters::default()),
-        ("coordinated turn", {
-            let mut p = Parameters::default();
-            p.truth_trajectory = 1;
-            p
-        }),
+        (
+            "coordinated turn",
+            Parameters {
+                truth_trajectory: 1,
+                ..Parameters::default()
+            },
+        ),
     ] {
         for run in 0..10 {
             let q = with_run(&p, run);

@@ -21,9 +21,11 @@ fn perfect_sensors_and_initial_state_stay_on_truth() {
 fn turn_truth_mechanization_converges_at_second_order() {
     let mut errs = Vec::new();
     for rate in [100.0, 200.0, 400.0] {
-        let mut p = Parameters::default();
-        p.truth_trajectory = 1;
-        p.imu_rate_hz = rate;
+        let p = Parameters {
+            truth_trajectory: 1,
+            imu_rate_hz: rate,
+            ..Parameters::default()
+        };
         let e = checks::perfect_sensor_errors(&p, Defect::None, &[20.0, 3600.0]);
         let (a, b) = (
             e[0].truth_vs_reference_m.norm(),

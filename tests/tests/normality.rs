@@ -106,8 +106,10 @@ fn jb_rejection_rate_over_independent_seeds_is_nominal() {
     let mut v = Verdict::new("JB rejection rate over independent seeds");
     let (mut n, mut rp, mut ru) = (0u64, 0u64, 0u64);
     for seed in 0..seeds {
-        let mut p = Parameters::default();
-        p.seed = 1000 + seed as i32;
+        let p = Parameters {
+            seed: 1000 + seed as i32,
+            ..Parameters::default()
+        };
         let cfg = config(&p, &[Source::AccelWhite]);
         let m = monte_carlo(&cfg, 0, RUNS, &[20.0]);
         for axis in 0..3 {

@@ -435,7 +435,9 @@ mod tests {
         let a = overlapping_allan_variance(&ramp, 4).unwrap();
         assert!((a - 8.0).abs() < 1e-9, "{a}");
         // ±1 alternating, m = 1: consecutive differences are ±2, AVAR = 4/2 = 2.
-        let alt: Vec<f64> = (0..101).map(|k| if k % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        let alt: Vec<f64> = (0..101)
+            .map(|k| if k % 2 == 0 { 1.0 } else { -1.0 })
+            .collect();
         assert!((overlapping_allan_variance(&alt, 1).unwrap() - 2.0).abs() < 1e-12);
         assert_eq!(overlapping_allan_variance(&alt, 0), None);
     }
