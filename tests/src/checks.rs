@@ -917,22 +917,17 @@ pub fn allan_deviation(
         let mo = inscoast::stats::Moments::of(&ss);
         Some((mo.mean, mo.std_dev() / k.sqrt()))
     };
-    if white
-        && !gm
-        && !rrw
-        && let Some((s, se)) = slope(1, 100)
-    {
+    // A shape check whose cluster sizes fell off the grid fails rather than vanishing.
+    if white && !gm && !rrw {
+        let (s, se) = slope(1, 100).unwrap_or((f64::NAN, f64::NAN));
         v.check(
             (s + 0.5).abs() <= tq * se,
             format!("white: slope of log ADEV over τ = dt..100 dt {s:.4} ± {se:.4}, ∋ −½"),
         );
     }
-    if rrw
-        && !white
-        && !gm
-        && let Some((s, se)) = slope(100, 1000)
-    {
+    if rrw && !white && !gm {
         // Exact slope of (2m²+1)/(6m) between 100 and 1000 is ½ up to 5e-5.
+        let (s, se) = slope(100, 1000).unwrap_or((f64::NAN, f64::NAN));
         v.check(
             (s - 0.5).abs() <= tq * se + 1e-4,
             format!("rate random walk: slope over τ = 100 dt..1000 dt {s:.4} ± {se:.4}, ∋ +½"),

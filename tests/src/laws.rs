@@ -141,7 +141,26 @@ fn simpson(f: impl Fn(f64) -> f64, a: f64, b: f64, n: usize) -> f64 {
 /// per unit driving noise: accelerometer → ∫∫ (τv − τ²(1 − e^(−v/τ))); gyro → ∫∫∫ with the
 /// tilt acting across g.
 fn gm_response(sensor: Sensor, tau: f64, g: f64, v: f64) -> f64 {
-    let e = -(-v / tau).exp_m1(); // 1 − e^(−v/τ) without cancellation
+    let x = v / tau;
+    // Accelerometer: τ² Σ_{k≥2} (−x)^k/k!; gyro: g τ³ Σ_{k≥3} −(−x)^k/k!. For small x the
+    // closed forms cancel catastrophically (τ³ against v³/6), so sum the series there.
+    let (first, scale, sign) = match sensor {
+        Sensor::Accel => (2, tau * tau, 1.0),
+        Sensor::Gyro => (3, g * tau * tau * tau, -1.0),
+    };
+    if x < 0.5 {
+        let mut term = 1.0;
+        for k in 1..=first {
+            term *= -x / k as f64;
+        }
+        let mut sum = 0.0;
+        for k in first + 1..first + 30 {
+            sum += term;
+            term *= -x / k as f64;
+        }
+        return sign * scale * sum;
+    }
+    let e = -(-x).exp_m1(); // 1 − e^(−x)
     match sensor {
         Sensor::Accel => tau * v - tau * tau * e,
         Sensor::Gyro => g * (0.5 * tau * v * v - tau * tau * v + tau * tau * tau * e),
@@ -251,6 +270,16 @@ mod tests {
         let v = gm_position_variance(&n, Sensor::Gyro, 9.8, t);
         let rw = (9.8 * n.gm_density).powi(2) * t.powi(7) / 252.0;
         assert!((v / rw - 1.0).abs() < 1e-5, "{}", v / rw);
+    }
+
+    #[test]
+    fn series_and_closed_form_kernels_agree_where_they_meet() {
+        for sensor in [Sensor::Accel, Sensor::Gyro] {
+            let tau = 3.0;
+            let below = gm_response(sensor, tau, 9.8, 0.5 * tau * (1.0 - 1e-12));
+            let above = gm_response(sensor, tau, 9.8, 0.5 * tau * (1.0 + 1e-12));
+            assert!((below / above - 1.0).abs() < 1e-10, "{sensor:?}: {below} vs {above}");
+        }
     }
 
     #[test]
