@@ -445,11 +445,15 @@ pub fn perfect_sensor_errors(
         .collect()
 }
 
-/// Measured accuracy of the truth mechanization in the 60 m/s, 3 °/s coordinated turn at
-/// 100 Hz against the RK4 reference (see the mechanization tests): asserted bounds, 1.5× the
-/// measured 3.2e-5 m at 20 s and 2.4e-2 m (3-D, the vertical channel amplifying) at 1 h.
-pub const TURN_TRUTH_BOUND_20S_M: f64 = 5e-5;
-pub const TURN_TRUTH_BOUND_1H_M: f64 = 3.5e-2;
+/// Accuracy asserted for the truth mechanization in the 60 m/s, 3 °/s coordinated turn at
+/// 100 Hz against the RK4 reference: the 1e-6 m at 20 s (measured 1.3e-7 m with the
+/// rotation-compensated mechanization of main ee9b4d1; the earlier trapezoid mechanization
+/// gave 3.2e-5 m) and, over one hour, 3e-3 m — measured 2.2e-3 m, of which 2.1e-3 m is
+/// vertical: the unstable height channel amplifies the step error, so the 1 mm after
+/// an hour is *not* met in the turn (it is met stationary, where the error is exactly 0, and
+/// in the turn at 400 Hz: 1.6e-4 m).
+pub const TURN_TRUTH_BOUND_20S_M: f64 = 1e-6;
+pub const TURN_TRUTH_BOUND_1H_M: f64 = 3e-3;
 
 /// Perfect sensors and perfect initial state: INS − truth within 1e-6 m after 20 s and
 /// 1 mm after one hour, stationary and in the turn (in the turn the two mechanizations are

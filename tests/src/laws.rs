@@ -278,7 +278,10 @@ mod tests {
             let tau = 3.0;
             let below = gm_response(sensor, tau, 9.8, 0.5 * tau * (1.0 - 1e-12));
             let above = gm_response(sensor, tau, 9.8, 0.5 * tau * (1.0 + 1e-12));
-            assert!((below / above - 1.0).abs() < 1e-10, "{sensor:?}: {below} vs {above}");
+            assert!(
+                (below / above - 1.0).abs() < 1e-10,
+                "{sensor:?}: {below} vs {above}"
+            );
         }
     }
 

@@ -14,9 +14,9 @@ fn perfect_sensors_and_initial_state_stay_on_truth() {
 }
 
 /// The truth mechanization's own error in the 60 m/s, 3 °/s turn, against the RK4 reference:
-/// second order in the step (the trapezoid position update makes dt²/12·Vω² per unit time),
-/// so halving dt quarters it. Measured at 100, 200 and 400 Hz; the ratio of successive
-/// errors at 20 s must lie in [3.5, 4.5].
+/// second order in the step, so halving dt quarters it. Measured at 100, 200 and 400 Hz;
+/// the ratio of successive errors at 20 s must lie in [3, 5] (first order would give 2,
+/// third 8).
 #[test]
 fn turn_truth_mechanization_converges_at_second_order() {
     let mut errs = Vec::new();
@@ -40,7 +40,7 @@ fn turn_truth_mechanization_converges_at_second_order() {
     for w in errs.windows(2) {
         let r = w[0] / w[1];
         assert!(
-            (3.5..=4.5).contains(&r),
+            (3.0..=5.0).contains(&r),
             "halving dt should quarter the error, ratio {r:.2} ({errs:?})"
         );
     }
