@@ -24,6 +24,10 @@ use inscoast_verification::{ALPHA_COVARIANCE, Verdict};
 use std::sync::Arc;
 
 const RUNS: u64 = 1000;
+/// Latitude and longitude are stored in radians: one ulp is 7e-10 m on the ground, so an
+/// axis whose predicted σ is below 1e-6 m (e.g. the north error of a gyro scale factor at
+/// rest, driven by Ω sin L × 1e-3) is resolution noise, not a test; such axes are listed.
+const RESOLUTION_FLOOR_M: f64 = 1e-6;
 const TIMES: [f64; 4] = [2.0, 5.0, 10.0, 20.0];
 /// Verdict families sharing ALPHA_COVARIANCE: per-source, total, turn.
 const FAMILIES: f64 = 3.0;
@@ -103,6 +107,14 @@ fn mc_vs_companion(
         let mean = m.position_mean_m();
         for &axis in axes {
             let var = m.cov[(axis, axis)];
+            if var.sqrt() < RESOLUTION_FLOOR_M {
+                v.note(format!(
+                    "t = {t:>4} s {}: predicted σ {:.1e} m below the {RESOLUTION_FLOOR_M:.0e} m resolution floor, not tested",
+                    ["N", "E", "D"][axis],
+                    var.sqrt()
+                ));
+                continue;
+            }
             let x = mc.pos(k, axis);
             let s: f64 = x.iter().map(|e| (e - mean[axis]).powi(2)).sum::<f64>() / var;
             let p = chi2_two_sided_p(s, n);
