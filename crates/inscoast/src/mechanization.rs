@@ -188,7 +188,8 @@ pub enum Defect {
     WrongGravity,
     /// Specific force resolved with C_n^b instead of C_b^n.
     TransposedAttitude,
-    /// White noise drawn without its 1/√dt (density convention) scaling.
+    /// Gauss–Markov driving increment drawn without its √dt (the density read as a
+    /// per-step σ).
     MissingSqrtDt,
     /// Every random σ doubled.
     DoubledSigma,
