@@ -22,6 +22,26 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
+/// Writes to stdout. A closed pipe (`inscoast … | head`) is not an error of the tool: the
+/// rest of the text is dropped and the command finishes its work (files are still written).
+fn say(text: &str) {
+    use std::io::Write;
+    if let Err(e) = std::io::stdout().lock().write_all(text.as_bytes())
+        && e.kind() != std::io::ErrorKind::BrokenPipe
+    {
+        eprintln!("error: writing to stdout: {e}");
+    }
+}
+
+macro_rules! out {
+    ($($t:tt)*) => { say(&format!($($t)*)) };
+}
+
+macro_rules! outln {
+    () => { say("\n") };
+    ($($t:tt)*) => { say(&format!("{}\n", format!($($t)*))) };
+}
+
 /// Per-run values kept for figures, per scenario and error component: beyond this many
 /// (runs × output times) the figures show the first runs only, so memory stays bounded.
 const MAX_RECORDED_VALUES: u64 = 2_000_000;
@@ -276,7 +296,7 @@ fn reproduce(a: ReproduceArgs) -> Result<(), String> {
     let results = run_scenarios(&p, Scenario::study(), &sp, &pool)?;
     let elapsed = t0.elapsed().as_secs_f64();
     let r0 = &results[0];
-    println!(
+    outln!(
         "inscoast reproduce: {} scenarios × {} runs × {} s, IMU {} Hz, seed {}: {:.3} s on {} threads",
         results.len(),
         r0.stats.runs,
@@ -286,8 +306,8 @@ fn reproduce(a: ReproduceArgs) -> Result<(), String> {
         elapsed,
         pool.current_num_threads()
     );
-    println!();
-    print!("{}", report::tables(&results));
+    outln!();
+    out!("{}", report::tables(&results));
     if let Some(st) = staging {
         st.write(
             "summary.json",
@@ -317,7 +337,7 @@ fn reproduce(a: ReproduceArgs) -> Result<(), String> {
             );
         }
         let dir = st.commit()?;
-        println!("\nwrote {n} files to {}", dir.display());
+        outln!("\nwrote {n} files to {}", dir.display());
     }
     Ok(())
 }
@@ -347,7 +367,7 @@ fn campaign(a: CampaignArgs) -> Result<(), String> {
     let elapsed = t0.elapsed().as_secs_f64();
     let r = results.remove(0);
     let summary = r.summary();
-    println!(
+    outln!(
         "inscoast campaign: {} × {} runs × {} s, IMU {} Hz, seed {}, active sources: {}: {:.3} s on {} threads",
         r.scenario.name,
         r.stats.runs,
@@ -363,12 +383,12 @@ fn campaign(a: CampaignArgs) -> Result<(), String> {
         pool.current_num_threads()
     );
     if !a.common.set.is_empty() {
-        println!("parameters set: {}", a.common.set.join(" "));
+        outln!("parameters set: {}", a.common.set.join(" "));
     }
-    println!();
-    print!("{}", report::time_table(&r, 10));
-    println!();
-    print!("{}", report::final_details(&r));
+    outln!();
+    out!("{}", report::time_table(&r, 10));
+    outln!();
+    out!("{}", report::final_details(&r));
     let results = vec![r];
     if let Some(f) = dump {
         let r = &results[0];
@@ -403,7 +423,7 @@ fn campaign(a: CampaignArgs) -> Result<(), String> {
         )?;
         st.write("timeseries.csv", results[0].csv().as_bytes())?;
         let dir = st.commit()?;
-        println!(
+        outln!(
             "\nwrote summary.json and timeseries.csv to {}",
             dir.display()
         );
@@ -428,8 +448,8 @@ fn calibrate_cmd(a: CalibrateArgs) -> Result<(), String> {
             calibrate::fit(&p, "accel_gm_tau_s", "accelerometers", a.runs)?,
         ])
     })?;
-    print!("{}", calibrate::report(&p, a.runs, &fits));
-    println!(
+    out!("{}", calibrate::report(&p, a.runs, &fits));
+    outln!(
         "({} campaigns of {} runs in {:.1} s)",
         fits.iter().map(|f| f.campaigns).sum::<usize>(),
         a.runs,
@@ -484,7 +504,7 @@ fn main() -> ExitCode {
         Command::Calibrate(a) => calibrate_cmd(a),
         Command::Covariance(a) => covariance_cmd(a),
         Command::Params => {
-            print!("{}", params::table());
+            out!("{}", params::table());
             Ok(())
         }
     };

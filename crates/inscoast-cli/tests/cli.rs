@@ -202,8 +202,10 @@ fn campaign_writes_complete_outputs_and_matches_the_library_run_by_run() {
     let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&dump).unwrap()).unwrap();
     let runs = doc["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 20);
-    let mut p = Parameters::default();
-    p.seed = 7;
+    let p = Parameters {
+        seed: 7,
+        ..Default::default()
+    };
     let cfg = Arc::new(ModelConfig::new(&p).unwrap());
     for (i, r) in runs.iter().enumerate() {
         let mut run = Run::new(cfg.clone(), i as u64);
