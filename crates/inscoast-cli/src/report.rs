@@ -87,6 +87,9 @@ pub struct ScenarioSummary {
     pub east_final: Signed,
     pub down_final: Signed,
     pub jarque_bera_final: [(&'static str, JbReport); 3],
+    /// 3-D RMS position error √(rms_N² + rms_E² + rms_D²) at t = 0 and at the final time (m).
+    pub rms_3d_initial_m: f64,
+    pub rms_3d_final_m: f64,
     pub crossings: Vec<CrossingReport>,
     /// The study's numbers for this scenario (PAPER.md).
     pub study: Option<StudyReport>,
@@ -108,6 +111,15 @@ fn distribution(t: &TimeStats, c: Component) -> Distribution {
         p50_m: q(0.5),
         p95_m: q(0.95),
     }
+}
+
+/// √(rms_N² + rms_E² + rms_D²) (m).
+pub fn rms_3d(t: &TimeStats) -> f64 {
+    [Component::North, Component::East, Component::Down]
+        .iter()
+        .map(|&c| t.get(c).mean_square())
+        .sum::<f64>()
+        .sqrt()
 }
 
 fn signed(m: &Moments) -> Signed {
@@ -168,6 +180,8 @@ impl ScenarioResult {
             east_final: signed(f.get(Component::East)),
             down_final: signed(f.get(Component::Down)),
             jarque_bera_final: [("north", jb(&n)), ("east", jb(&e)), ("down", jb(&d))],
+            rms_3d_initial_m: rms_3d(&st.series[0]),
+            rms_3d_final_m: rms_3d(f),
             crossings: st.crossings.iter().map(crossing).collect(),
             study: study::row(&self.scenario.name).map(|r| StudyReport {
                 mean_h_m: r.mean_h_m,
@@ -254,8 +268,15 @@ pub fn tables(results: &[ScenarioResult]) -> String {
             f.horizontal_quantile_m(0.5),
             f.horizontal_quantile_m(0.95),
         );
-        if let Some(r) = row.filter(|r| !r.note.is_empty()) {
-            let _ = writeln!(o, "{:<18}   study: {}", "", r.note);
+        if let Some(row) = row.filter(|r| !r.note.is_empty()) {
+            let _ = writeln!(
+                o,
+                "{:<18}   study: {}; inscoast: 3-D RMS {:.3} m at 0 s, {:.3} m at {t} s",
+                "",
+                row.note,
+                rms_3d(&r.stats.series[0]),
+                rms_3d(f)
+            );
         }
     }
     let _ = writeln!(o);

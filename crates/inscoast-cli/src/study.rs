@@ -25,7 +25,7 @@ pub const STUDY: &[StudyRow] = &[
         scenario: "all",
         mean_h_m: None,
         max_h_m: None,
-        note: "not tabulated",
+        note: "",
     },
     StudyRow {
         scenario: "init_velocity",
