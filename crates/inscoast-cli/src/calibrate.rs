@@ -7,8 +7,9 @@
 //! numbers: every τ uses the same seed and run indices, so the mean is a smooth, monotone
 //! function of τ and a bracketing root finder (Illinois regula falsi on ln τ) converges in a
 //! handful of campaigns. The maximum error is not fitted: it is the out-of-sample check.
-//! The sampling error of a 1000-run mean carries over into τ; it is reported as the τ range
-//! that reproduces target ± 2·√2·SE (both the study's and our mean are 1000-run means).
+//! Sampling error carries over into τ: the study's mean is itself a mean of 1000 runs, and
+//! ours of `--runs`. The τ range reported reproduces target ± 2·√(SE_ours² + SE_study²),
+//! with SE_study = σ/√1000 estimated from our runs' σ.
 
 use crate::study;
 use inscoast::Parameters;
@@ -32,11 +33,25 @@ pub struct Fit {
     pub residual_m: f64,
     /// Standard error of the Monte Carlo mean at the fit (m).
     pub se_mean_m: f64,
-    /// τ reproducing target ∓ 2·√2·SE: (low, high); `None` where it leaves the search interval.
+    /// Standard error of the study's 1000-run mean, estimated with our σ (m).
+    pub se_study_m: f64,
+    /// τ reproducing target ∓ 2·√(SE² + SE_study²): (low, high); `None` where it leaves
+    /// the search interval.
     pub tau_range_s: (Option<f64>, Option<f64>),
     pub max_h_m: f64,
     pub study_max_h_m: f64,
+    /// 5–95 % range of the maximum of `runs` Rayleigh draws with the fitted mean: how much
+    /// a 1000-run maximum scatters (approximate: equal north/east σ, zero mean).
+    pub max_90_range_m: (f64, f64),
     pub campaigns: usize,
+}
+
+/// The `p`-quantile of the maximum of `n` Rayleigh draws of mean `mean`:
+/// P(max ≤ r) = (1 − e^(−r²/2σ²))ⁿ, σ = mean/√(π/2).
+pub fn rayleigh_max_quantile(mean: f64, n: u64, p: f64) -> f64 {
+    let sigma = mean / (std::f64::consts::PI / 2.0).sqrt();
+    let x = -(-(p.ln() / n as f64).exp_m1()).ln();
+    sigma * (2.0 * x).sqrt()
 }
 
 struct Eval<'a> {
@@ -133,7 +148,8 @@ pub fn fit(
     })?;
     let (mean, max, sd) = e.at(tau)?;
     let se = sd / (runs as f64).sqrt();
-    let delta = 2.0 * std::f64::consts::SQRT_2 * se;
+    let se_study = sd / (study::RUNS as f64).sqrt();
+    let delta = 2.0 * se.hypot(se_study);
     let r_lo = e.solve(target - delta, (lo, hi))?;
     let r_hi = e.solve(target + delta, (lo, hi))?;
     Ok(Fit {
@@ -144,9 +160,14 @@ pub fn fit(
         mean_h_m: mean,
         residual_m: mean - target,
         se_mean_m: se,
+        se_study_m: se_study,
         tau_range_s: (r_lo, r_hi),
         max_h_m: max,
         study_max_h_m: study_max,
+        max_90_range_m: (
+            rayleigh_max_quantile(mean, runs, 0.05),
+            rayleigh_max_quantile(mean, runs, 0.95),
+        ),
         campaigns: e.count,
     })
 }
@@ -190,7 +211,7 @@ pub fn report(p: &Parameters, runs: u64, fits: &[Fit]) -> String {
         "mean (m)",
         "resid (m)",
         "SE (m)",
-        "τ for ±2√2·SE (s)",
+        "τ for ±2·SE_tot (s)",
         "max (m)",
         "study max"
     );
@@ -198,7 +219,7 @@ pub fn report(p: &Parameters, runs: u64, fits: &[Fit]) -> String {
         let r = |x: Option<f64>, edge: &str| x.map_or(edge.to_string(), |v| format!("{v:.3}"));
         let _ = writeln!(
             o,
-            "{:<16} {:<15} {:>9.4} {:>10.3} {:>10.4} {:>+10.2e} {:>9.4} {:>21} {:>10.3} {:>10.2}",
+            "{:<16} {:<15} {:>9.4} {:>10.3} {:>10.4} {:>+10.2e} {:>9.4} {:>21} {:>10.3} {:>10.2} {:>17}",
             f.parameter,
             f.scenario,
             f.tau_s,
@@ -212,13 +233,40 @@ pub fn report(p: &Parameters, runs: u64, fits: &[Fit]) -> String {
                 r(f.tau_range_s.1, &format!(">{TAU_MAX_S}"))
             ),
             f.max_h_m,
-            f.study_max_h_m
+            f.study_max_h_m,
+            format!("{:.3} – {:.3}", f.max_90_range_m.0, f.max_90_range_m.1)
         );
     }
+    let _ = writeln!(
+        o,
+        "SE: standard error of our mean; SE_tot = √(SE² + SE_study²), SE_study = σ/√{} for the study's own mean.",
+        study::RUNS
+    );
+    let _ = writeln!(
+        o,
+        "max 90 % range: where the maximum of {runs} Rayleigh draws with the fitted mean falls with 90 % probability — a {runs}-run maximum is a noisy statistic."
+    );
     let sets: Vec<String> = fits
         .iter()
         .map(|f| format!("--set {}={:.4}", f.parameter, f.tau_s))
         .collect();
     let _ = writeln!(o, "To use: {}", sets.join(" "));
     o
+}
+
+#[cfg(test)]
+mod tests {
+    use super::rayleigh_max_quantile;
+
+    #[test]
+    fn rayleigh_max_quantile_inverts_the_cdf() {
+        // P(max ≤ r) = (1 − exp(−r²/2σ²))ⁿ at the returned r equals p.
+        let (mean, n) = (13.1, 1000u64);
+        let sigma = mean / (std::f64::consts::PI / 2.0).sqrt();
+        for p in [0.05, 0.5, 0.95] {
+            let r = rayleigh_max_quantile(mean, n, p);
+            let cdf = (1.0 - (-r * r / (2.0 * sigma * sigma)).exp()).powi(n as i32);
+            assert!((cdf - p).abs() < 1e-9, "p = {p}: cdf {cdf}");
+        }
+    }
 }

@@ -148,6 +148,9 @@ struct CampaignArgs {
     /// Default: every source (each still needs a non-zero σ to act).
     #[arg(long, value_name = "LIST")]
     only: Option<String>,
+    /// Switch these sources off (same names as --only), e.g. `--off gyros,init_position`.
+    #[arg(long, value_name = "LIST")]
+    off: Option<String>,
     /// Directory for summary.json and timeseries.csv.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -344,7 +347,7 @@ fn reproduce(a: ReproduceArgs) -> Result<(), String> {
 
 fn campaign(a: CampaignArgs) -> Result<(), String> {
     let p = base_parameters(&a.common)?;
-    let scenario = params::only(a.only.as_deref())?;
+    let scenario = params::selection(a.only.as_deref(), a.off.as_deref())?;
     let mut sp = spec(a.runs, a.duration_s, a.output_interval_s);
     if a.dump_final.is_some() {
         if a.runs > MAX_RECORDED_FINALS {
@@ -405,6 +408,7 @@ fn campaign(a: CampaignArgs) -> Result<(), String> {
             "seed": r.stats.seed,
             "duration_s": r.stats.final_time_s(),
             "only": a.only,
+            "off": a.off,
             "set": a.common.set,
             "runs": runs,
         });

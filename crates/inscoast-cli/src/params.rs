@@ -36,23 +36,21 @@ pub fn parameters(sets: &[String]) -> Result<Parameters, String> {
     Ok(p)
 }
 
-/// Parses `--only a,b,...`: each item a scenario name (`gyros`, `accelerometers`, …) or a
-/// source name (`gyro_white`, …); the result is the union. `None` means every source.
-pub fn only(list: Option<&str>) -> Result<Scenario, String> {
-    let Some(list) = list else {
-        return Ok(Scenario::new("all", "all sources", SourceSet::ALL));
-    };
+/// Parses a comma-separated list of scenario names (`gyros`, `accelerometers`, …) or source
+/// names (`gyro_white`, …) into the union of their sources and the joined names.
+fn source_list(flag: &str, list: &str) -> Result<(SourceSet, Vec<String>), String> {
     let mut set = SourceSet::NONE;
     let mut names = Vec::new();
     for item in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let sc = Scenario::by_name(item).ok_or_else(|| {
-            let known: Vec<_> = Scenario::study()
-                .into_iter()
-                .map(|s| s.name)
-                .chain(Source::ALL.iter().map(|s| s.name().to_string()))
-                .collect();
+            let mut known: Vec<String> = Scenario::study().into_iter().map(|s| s.name).collect();
+            for s in Source::ALL {
+                if !known.iter().any(|k| k == s.name()) {
+                    known.push(s.name().to_string());
+                }
+            }
             format!(
-                "--only {item}: unknown source (known: {})",
+                "{flag} {item}: unknown source (known: {})",
                 known.join(", ")
             )
         })?;
@@ -60,9 +58,25 @@ pub fn only(list: Option<&str>) -> Result<Scenario, String> {
         names.push(sc.name);
     }
     if names.is_empty() {
-        return Err("--only: empty list of sources".into());
+        return Err(format!("{flag}: empty list of sources"));
     }
-    let name = names.join("+");
+    Ok((set, names))
+}
+
+/// The sources of `inscoast campaign`: `--only` (default: every source) minus `--off`.
+pub fn selection(only: Option<&str>, off: Option<&str>) -> Result<Scenario, String> {
+    let (mut set, mut name) = match only {
+        None => (SourceSet::ALL, "all".to_string()),
+        Some(list) => {
+            let (set, names) = source_list("--only", list)?;
+            (set, names.join("+"))
+        }
+    };
+    if let Some(list) = off {
+        let (minus, names) = source_list("--off", list)?;
+        set = SourceSet(set.0 & !minus.0);
+        name = format!("{name}-{}", names.join("-"));
+    }
     Ok(Scenario::new(&name, &name, set))
 }
 
