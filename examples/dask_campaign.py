@@ -141,6 +141,7 @@ def main(argv=None):
         "workers": workers,
         "runs": runs,
     }
+    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
     tmp = a.out + ".tmp"
     with open(tmp, "w") as f:
         json.dump(doc, f, indent=2)
