@@ -38,10 +38,12 @@ pub struct Fit {
     /// τ reproducing target ∓ 2·√(SE² + SE_study²): (low, high); `None` where it leaves
     /// the search interval.
     pub tau_range_s: (Option<f64>, Option<f64>),
+    /// Maximum over runs 0..1000 at the fitted τ (the study's number of runs, so that it
+    /// compares with the study's maximum whatever `--runs` is).
     pub max_h_m: f64,
     pub study_max_h_m: f64,
-    /// 5–95 % range of the maximum of `runs` Rayleigh draws with the fitted mean: how much
-    /// a 1000-run maximum scatters (approximate: equal north/east σ, zero mean).
+    /// 5–95 % range of the maximum of 1000 Rayleigh draws with the fitted mean: how much a
+    /// 1000-run maximum scatters (approximate: equal north/east σ, zero mean).
     pub max_90_range_m: (f64, f64),
     pub campaigns: usize,
 }
@@ -146,7 +148,16 @@ pub fn fit(
             hi.1
         )
     })?;
-    let (mean, max, sd) = e.at(tau)?;
+    let (mean, max_all, sd) = e.at(tau)?;
+    let max = if runs == study::RUNS {
+        max_all
+    } else {
+        let keep = e.spec.runs;
+        e.spec.runs = study::RUNS;
+        let max = e.at(tau)?.1;
+        e.spec.runs = keep;
+        max
+    };
     let se = sd / (runs as f64).sqrt();
     let se_study = sd / (study::RUNS as f64).sqrt();
     let delta = 2.0 * se.hypot(se_study);
@@ -165,8 +176,8 @@ pub fn fit(
         max_h_m: max,
         study_max_h_m: study_max,
         max_90_range_m: (
-            rayleigh_max_quantile(mean, runs, 0.05),
-            rayleigh_max_quantile(mean, runs, 0.95),
+            rayleigh_max_quantile(mean, study::RUNS, 0.05),
+            rayleigh_max_quantile(mean, study::RUNS, 0.95),
         ),
         campaigns: e.count,
     })
@@ -203,7 +214,7 @@ pub fn report(p: &Parameters, runs: u64, fits: &[Fit]) -> String {
     );
     let _ = writeln!(
         o,
-        "{:<16} {:<15} {:>9} {:>10} {:>10} {:>10} {:>9} {:>21} {:>10} {:>10}",
+        "{:<16} {:<15} {:>9} {:>10} {:>10} {:>10} {:>9} {:>21} {:>10} {:>10} {:>17}",
         "parameter",
         "scenario",
         "τ (s)",
@@ -212,8 +223,9 @@ pub fn report(p: &Parameters, runs: u64, fits: &[Fit]) -> String {
         "resid (m)",
         "SE (m)",
         "τ for ±2·SE_tot (s)",
-        "max (m)",
-        "study max"
+        "max₁₀₀₀ (m)",
+        "study max",
+        "max 90 % range"
     );
     for f in fits {
         let r = |x: Option<f64>, edge: &str| x.map_or(edge.to_string(), |v| format!("{v:.3}"));
@@ -244,7 +256,8 @@ pub fn report(p: &Parameters, runs: u64, fits: &[Fit]) -> String {
     );
     let _ = writeln!(
         o,
-        "max 90 % range: where the maximum of {runs} Rayleigh draws with the fitted mean falls with 90 % probability — a {runs}-run maximum is a noisy statistic."
+        "max₁₀₀₀: maximum over runs 0..{n} at the fitted τ; max 90 % range: where the maximum of {n} Rayleigh draws with the fitted mean falls with 90 % probability (a {n}-run maximum is a noisy statistic).",
+        n = study::RUNS
     );
     let sets: Vec<String> = fits
         .iter()
