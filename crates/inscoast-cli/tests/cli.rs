@@ -335,3 +335,68 @@ fn help_explains_units() {
     let t = String::from_utf8_lossy(&o.stdout);
     assert!(t.contains("gyro_gm_tau_s") && t.contains("deg/s"), "{t}");
 }
+
+#[test]
+fn calibrated_tau_reproduces_the_study_mean_through_the_campaign_command() {
+    let d = scratch("calibrate");
+    let json = d.join("fit.json");
+    let o = run(&[
+        "calibrate",
+        "--runs",
+        "40",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let fits = fit["fits"].as_array().unwrap();
+    assert_eq!(fits.len(), 2);
+    for (f, only, target) in [
+        (&fits[0], "gyros", 13.1),
+        (&fits[1], "accelerometers", 0.25),
+    ] {
+        let tau = f["tau_s"].as_f64().unwrap();
+        assert!(tau > 0.01 && tau < 1000.0, "{f}");
+        assert!(
+            f["residual_m"].as_f64().unwrap().abs() < 1e-4 * target,
+            "{f}"
+        );
+        // The same 40 runs through `campaign` with the fitted τ give the study's mean.
+        let set = format!("{}={tau}", f["parameter"].as_str().unwrap());
+        let out_dir = d.join(only);
+        let o = run(&[
+            "campaign",
+            "--runs",
+            "40",
+            "--only",
+            only,
+            "--set",
+            &set,
+            "--out",
+            out_dir.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out_dir.join("summary.json")).unwrap()).unwrap();
+        let mean = s["scenarios"][0]["horizontal_final"]["mean_m"]
+            .as_f64()
+            .unwrap();
+        assert!(
+            (mean - target).abs() < 1e-4 * target,
+            "{only}: mean {mean} with {set}"
+        );
+    }
+}
+
+#[test]
+fn calibration_says_when_the_target_cannot_be_reached() {
+    // With a hundredfold weaker gyro drive no τ gives the study's 13.1 m.
+    let o = run(&[
+        "calibrate",
+        "--runs",
+        "8",
+        "--set",
+        "gyro_gm_drive_dps=0.0005",
+    ]);
+    assert_one_line_error(&o, &["gyro_gm_tau_s", "13.1", "outside"]);
+}
