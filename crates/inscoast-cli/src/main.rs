@@ -4,6 +4,7 @@
 //! binary parses, schedules, reports and draws.
 
 mod calibrate;
+mod covariance_cmd;
 mod figures;
 mod output;
 mod params;
@@ -182,6 +183,15 @@ struct CovarianceArgs {
     /// Coasting time (s).
     #[arg(long, default_value_t = study::DURATION_S, value_name = "T", value_parser = seconds_parser, allow_negative_numbers = true)]
     duration_s: f64,
+    /// Interval of the printed table (s).
+    #[arg(long, default_value_t = 1.0, value_name = "DT", value_parser = seconds_parser, allow_negative_numbers = true)]
+    interval_s: f64,
+    /// Only these sources (names as for `campaign --only`). Default: every source.
+    #[arg(long, value_name = "LIST")]
+    only: Option<String>,
+    /// Switch these sources off (names as for `campaign --only`).
+    #[arg(long, value_name = "LIST")]
+    off: Option<String>,
     #[command(flatten)]
     common: Common,
 }
@@ -473,9 +483,11 @@ fn calibrate_cmd(a: CalibrateArgs) -> Result<(), String> {
 
 fn covariance_cmd(a: CovarianceArgs) -> Result<(), String> {
     let p = base_parameters(&a.common)?;
-    inscoast::ModelConfig::new(&p).map_err(|e| e.to_string())?;
-    let _ = a.duration_s;
-    Err("covariance: not available yet — it needs inscoast::covariance::predict, which the covariance work has not landed".into())
+    let scenario = params::selection(a.only.as_deref(), a.off.as_deref())?;
+    let cfg = scenario_config(&p, &scenario).map_err(|e| e.to_string())?;
+    let times = covariance_cmd::times(a.duration_s, a.interval_s);
+    out!("{}", covariance_cmd::report(&cfg, &scenario, &times)?);
+    Ok(())
 }
 
 fn main() -> ExitCode {

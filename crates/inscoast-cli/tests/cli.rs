@@ -400,3 +400,34 @@ fn calibration_says_when_the_target_cannot_be_reached() {
     ]);
     assert_one_line_error(&o, &["gyro_gm_tau_s", "13.1", "outside"]);
 }
+
+#[test]
+fn covariance_prints_the_closed_form_for_initial_velocity() {
+    // Initial velocity alone: σ_r = σ_v·t well inside the Schuler period — 0.004 m/s × 20 s
+    // horizontally, 0.01 m/s × 20 s vertically.
+    let o = run(&[
+        "covariance",
+        "--only",
+        "init_velocity",
+        "--interval-s",
+        "10",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    let last = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("20.00"))
+        .unwrap_or_else(|| panic!("no 20 s row:\n{text}"));
+    let cells: Vec<f64> = last
+        .split_whitespace()
+        .take(4)
+        .map(|c| c.parse().unwrap())
+        .collect();
+    assert!(
+        (cells[1] - 0.08).abs() < 1e-4 && (cells[2] - 0.08).abs() < 1e-4,
+        "{last}"
+    );
+    assert!((cells[3] - 0.2).abs() < 1e-4, "{last}");
+    let o = run(&["covariance", "--set", "gyro_gm_tau_s=0"]);
+    assert_one_line_error(&o, &["gyro_gm_tau_s", "> 0"]);
+}
