@@ -179,8 +179,10 @@ fn monte_carlo_matches_the_companion_for_all_sources_together() {
 
 #[test]
 fn monte_carlo_matches_the_companion_in_the_coordinated_turn() {
-    let mut p = Parameters::default();
-    p.truth_trajectory = 1;
+    let p = Parameters {
+        truth_trajectory: 1,
+        ..Default::default()
+    };
     let cfg = Arc::new(ModelConfig::new(&p).expect("defaults"));
     mc_vs_companion(
         &cfg,
