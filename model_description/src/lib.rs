@@ -321,10 +321,19 @@ macro_rules! table {
         #[derive(Debug, Clone, PartialEq, Default)]
         pub struct Outputs { $( #[doc = $od] pub $on: kind_ty!($ok), )* }
 
+        /// Number of output rows.
+        pub const OUTPUT_COUNT: usize = [$( stringify!($on) ),*].len();
+
         impl Outputs {
             /// Reads an output by name.
             pub fn get(&self, name: &str) -> Option<Value> {
                 match name { $( stringify!($on) => Some(Value::$ok(self.$on)), )* _ => None }
+            }
+
+            /// Every output, in the order of the output rows of [`VARIABLES`]: lets the FMU
+            /// answer a get by position instead of matching names on every step.
+            pub fn values(&self) -> [Value; OUTPUT_COUNT] {
+                [ $( Value::$ok(self.$on), )* ]
             }
         }
     };
@@ -505,6 +514,23 @@ mod tests {
                 v.name,
                 v.unit
             );
+        }
+    }
+
+    #[test]
+    fn output_values_follow_the_table_order() {
+        let o = Outputs {
+            pos_err_e_m: 2.5,
+            hal_exceeded: true,
+            ..Outputs::default()
+        };
+        let rows: Vec<_> = VARIABLES
+            .iter()
+            .filter(|v| v.causality == Causality::Output)
+            .collect();
+        assert_eq!(rows.len(), OUTPUT_COUNT);
+        for (v, x) in rows.iter().zip(o.values()) {
+            assert_eq!(o.get(v.name), Some(x), "{}", v.name);
         }
     }
 

@@ -81,6 +81,13 @@ impl Simulation {
         self.val_m = val_m;
     }
 
+    /// Takes the tunable parameters (the table's `Tunable` rows: the alert limits) from `p`;
+    /// fixed ones are ignored, they are the configuration's. Lets the FMU apply a change
+    /// after initialization without knowing which parameter does what.
+    pub fn set_tunable(&mut self, p: &Parameters) {
+        self.set_alert_limits(p.hal_m, p.val_m);
+    }
+
     /// Takes the inputs for the coming step. The truth sample is used only when the truth
     /// comes from inputs.
     pub fn set_inputs(&mut self, i: &Inputs) {

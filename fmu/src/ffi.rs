@@ -1,0 +1,941 @@
+//! The fmi2 C API: the 25 common and 9 co-simulation functions of FMI 2.0, and the only
+//! `unsafe` code of the FMU.
+//!
+//! Each function converts its C arguments (NULL pointers become `None` or a refusal, arrays
+//! become slices, `fmi2Boolean` a `bool`), runs the matching [`Instance`] method inside
+//! [`std::panic::catch_unwind`] and converts the status back. A panic never crosses the
+//! boundary: it becomes `fmi2Fatal` with a logged message, and the instance stays unusable.
+//!
+//! An `fmi2Component` is a `Box<Component>`; an `fmi2FMUstate` a `Box<Snapshot>`. A busy
+//! flag guards the instance (one atomic swap per call, cheaper than a mutex), so a master
+//! that calls one instance from two threads at once gets `fmi2Error` instead of a data
+//! race; different instances share nothing mutable.
+
+#![allow(non_snake_case)]
+
+use std::cell::UnsafeCell;
+use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::ptr::null_mut;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use crate::instance::{Instance, Logger, Status};
+use crate::machine::Func;
+use crate::snapshot::Snapshot;
+
+pub type Fmi2Component = *mut c_void;
+pub type Fmi2ComponentEnvironment = *mut c_void;
+pub type Fmi2FmuState = *mut c_void;
+pub type Fmi2Status = c_int;
+pub type Fmi2Boolean = c_int;
+pub type Fmi2ValueReference = c_uint;
+pub type Fmi2Real = f64;
+pub type Fmi2Integer = c_int;
+pub type Fmi2String = *const c_char;
+pub type Fmi2Byte = c_char;
+
+/// `fmi2CallbackLogger`: `message` is a printf format, hence variadic.
+pub type Fmi2CallbackLogger = unsafe extern "C" fn(
+    Fmi2ComponentEnvironment,
+    Fmi2String,
+    Fmi2Status,
+    Fmi2String,
+    Fmi2String,
+    ...
+);
+
+/// `fmi2CallbackFunctions`. The memory functions are not used
+/// (`canNotUseMemoryManagementFunctions = true`).
+#[repr(C)]
+pub struct Fmi2CallbackFunctions {
+    pub logger: Option<Fmi2CallbackLogger>,
+    pub allocate_memory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
+    pub free_memory: Option<unsafe extern "C" fn(*mut c_void)>,
+    pub step_finished: Option<unsafe extern "C" fn(Fmi2ComponentEnvironment, Fmi2Status)>,
+    pub component_environment: Fmi2ComponentEnvironment,
+}
+
+/// Makes `text` safe as a printf format: `%` doubled, so the master's `vsnprintf` prints the
+/// text as it is (and a logger that ignores the format still shows it readably).
+pub fn printf_escape(text: &str) -> String {
+    text.replace('%', "%%")
+}
+
+/// A C string of `text`; interior NULs, which C cannot carry, are dropped.
+fn c_text(text: &str) -> CString {
+    CString::new(text.replace('\0', "")).unwrap_or_default()
+}
+
+/// The master's logger callback, with the instance name it is called with.
+struct CLogger {
+    func: Fmi2CallbackLogger,
+    env: Fmi2ComponentEnvironment,
+    name: CString,
+}
+
+// SAFETY: FMI 2.0 requires the callbacks and the component environment to stay valid and
+// callable from whichever thread calls the instance until fmi2FreeInstance; the logger
+// keeps no state of its own.
+unsafe impl Send for CLogger {}
+unsafe impl Sync for CLogger {}
+
+impl Logger for CLogger {
+    fn log(&self, status: Status, category: &str, message: &str) {
+        let category = c_text(category);
+        let message = c_text(&printf_escape(message));
+        // SAFETY: a valid callback (checked non-NULL at instantiation) given valid C strings
+        // that outlive the call; the format contains no conversion, so no variadic argument.
+        unsafe {
+            (self.func)(
+                self.env,
+                self.name.as_ptr(),
+                status as Fmi2Status,
+                category.as_ptr(),
+                message.as_ptr(),
+            )
+        }
+    }
+}
+
+/// What an `fmi2Component` points to.
+struct Component {
+    /// The same logger the instance has, usable while the instance is busy.
+    logger: Arc<dyn Logger>,
+    /// Set while a call runs on `inner`.
+    busy: AtomicBool,
+    inner: UnsafeCell<Instance>,
+}
+
+// SAFETY: `inner` is only reached through `guarded`, which holds `busy` for the whole
+// access, so at most one thread touches the instance at a time; the logger is Sync.
+unsafe impl Sync for Component {}
+
+impl Component {
+    fn new(logger: Arc<dyn Logger>, inst: Instance) -> Self {
+        Self {
+            logger,
+            busy: AtomicBool::new(false),
+            inner: UnsafeCell::new(inst),
+        }
+    }
+}
+
+/// Clears the busy flag when the call ends, by return or by unwinding.
+struct Release<'a>(&'a AtomicBool);
+
+impl Drop for Release<'_> {
+    fn drop(&mut self) {
+        self.0.store(false, Ordering::Release);
+    }
+}
+
+fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "panic with a non-text payload".into())
+}
+
+/// Runs `body` on the instance behind `c`: NULL check, lock, catch_unwind, status back.
+///
+/// # Safety
+/// `c` must be NULL or a component returned by [`fmi2Instantiate`] and not yet freed.
+unsafe fn with(
+    c: Fmi2Component,
+    f: Func,
+    body: impl FnOnce(&mut Instance) -> Status,
+) -> Fmi2Status {
+    if c.is_null() {
+        // No instance, so no logger to report to.
+        return Status::Error as Fmi2Status;
+    }
+    // SAFETY: the caller's contract.
+    let comp = unsafe { &*(c as *const Component) };
+    guarded(comp, f, body) as Fmi2Status
+}
+
+/// The panic guard around one call on a component: busy flag, catch_unwind, and on a panic
+/// the instance marked Fatal (so it refuses whatever follows).
+fn guarded(comp: &Component, f: Func, body: impl FnOnce(&mut Instance) -> Status) -> Status {
+    if comp.busy.swap(true, Ordering::Acquire) {
+        let _ = catch_unwind(AssertUnwindSafe(|| {
+            comp.logger.log(
+                Status::Error,
+                "logStatusError",
+                &format!(
+                    "{}: refused: another call on this instance is still running (FMI 2.0 requires the calls on one instance to be made one at a time)",
+                    f.name()
+                ),
+            )
+        }));
+        return Status::Error;
+    }
+    let _release = Release(&comp.busy);
+    // SAFETY: `busy` was false and is now ours: no other reference to the instance exists
+    // until `_release` drops.
+    let inst = unsafe { &mut *comp.inner.get() };
+    match catch_unwind(AssertUnwindSafe(|| body(&mut *inst))) {
+        Ok(status) => status,
+        Err(payload) => {
+            let text = panic_text(payload.as_ref());
+            // Logging could itself panic (a master's logger cannot unwind into us, but be
+            // sure): swallow that, the status says Fatal anyway.
+            let _ = catch_unwind(AssertUnwindSafe(|| {
+                inst.fatal(f, &format!("panic: {text}"));
+            }));
+            Status::Fatal
+        }
+    }
+}
+
+/// A slice from a C array; `None` if the pointer is NULL although `n > 0`.
+///
+/// # Safety
+/// A non-NULL `p` must point to `n` valid, aligned `T` that outlive `'a`.
+unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
+    if n == 0 {
+        Some(&[])
+    } else if p.is_null() {
+        None
+    } else {
+        // SAFETY: the caller's contract.
+        Some(unsafe { std::slice::from_raw_parts(p, n) })
+    }
+}
+
+/// As [`slice`], writable.
+///
+/// # Safety
+/// As [`slice`], and nothing else may access the memory meanwhile.
+unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
+    if n == 0 {
+        Some(&mut [])
+    } else if p.is_null() {
+        None
+    } else {
+        // SAFETY: the caller's contract.
+        Some(unsafe { std::slice::from_raw_parts_mut(p, n) })
+    }
+}
+
+/// A C string as Rust text (invalid UTF-8 replaced); `None` for NULL.
+///
+/// # Safety
+/// A non-NULL `p` must point to a NUL-terminated string.
+unsafe fn text(p: Fmi2String) -> Option<String> {
+    if p.is_null() {
+        None
+    } else {
+        // SAFETY: the caller's contract.
+        Some(unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
+    }
+}
+
+/// A snapshot behind an `fmi2FMUstate`, if it is one of ours.
+///
+/// # Safety
+/// A non-NULL `s` must be an FMU state of this FMU not yet freed.
+unsafe fn snapshot<'a>(s: Fmi2FmuState) -> Option<&'a mut Snapshot> {
+    if s.is_null() {
+        return None;
+    }
+    // SAFETY: the caller's contract.
+    let snap = unsafe { &mut *(s as *mut Snapshot) };
+    snap.is_live().then_some(snap)
+}
+
+fn foreign_state(inst: &mut Instance, f: Func) -> Status {
+    inst.fail(
+        f,
+        "FMUstate rejected: not an FMU state of this FMU (NULL, freed or from elsewhere)",
+    )
+}
+
+// ----------------------------------------------------------------------------------------
+// Inquire platform and version, logging
+// ----------------------------------------------------------------------------------------
+
+/// # Safety
+/// None needed: returns a static string.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
+    c"default".as_ptr()
+}
+
+/// # Safety
+/// None needed: returns a static string.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetVersion() -> *const c_char {
+    c"2.0".as_ptr()
+}
+
+/// # Safety
+/// FMI 2.0: `c` from fmi2Instantiate; `categories` points to `n_categories` C strings.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetDebugLogging(
+    c: Fmi2Component,
+    logging_on: Fmi2Boolean,
+    n_categories: usize,
+    categories: *const Fmi2String,
+) -> Fmi2Status {
+    unsafe {
+        with(c, Func::SetDebugLogging, |inst| {
+            let Some(ptrs) = slice(categories, n_categories) else {
+                return inst.null_argument(Func::SetDebugLogging, "categories");
+            };
+            let names: Vec<Option<String>> = ptrs.iter().map(|&p| text(p)).collect();
+            let names: Vec<Option<&str>> = names.iter().map(|n| n.as_deref()).collect();
+            inst.set_debug_logging(logging_on != 0, &names)
+        })
+    }
+}
+
+// ----------------------------------------------------------------------------------------
+// Creation and destruction
+// ----------------------------------------------------------------------------------------
+
+/// # Safety
+/// FMI 2.0: string arguments NULL or NUL-terminated; `functions` NULL or valid until
+/// fmi2FreeInstance.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2Instantiate(
+    instance_name: Fmi2String,
+    fmu_type: c_int,
+    fmu_guid: Fmi2String,
+    _fmu_resource_location: Fmi2String,
+    functions: *const Fmi2CallbackFunctions,
+    _visible: Fmi2Boolean,
+    logging_on: Fmi2Boolean,
+) -> Fmi2Component {
+    let made = catch_unwind(AssertUnwindSafe(|| {
+        if functions.is_null() {
+            return null_mut();
+        }
+        // SAFETY: non-NULL and valid by the caller's contract.
+        let cb = unsafe { &*functions };
+        let Some(func) = cb.logger else {
+            return null_mut();
+        };
+        // SAFETY: the caller's contract on strings.
+        let (name, guid) = unsafe { (text(instance_name), text(fmu_guid)) };
+        let logger: Arc<dyn Logger> = Arc::new(CLogger {
+            func,
+            env: cb.component_environment,
+            name: c_text(name.as_deref().unwrap_or("")),
+        });
+        match Instance::instantiate(
+            name.as_deref(),
+            fmu_type,
+            guid.as_deref(),
+            logger.clone(),
+            logging_on != 0,
+        ) {
+            Some(inst) => Box::into_raw(Box::new(Component::new(logger, inst))) as Fmi2Component,
+            None => null_mut(),
+        }
+    }));
+    made.unwrap_or(null_mut())
+}
+
+/// # Safety
+/// `c` NULL or from fmi2Instantiate, not used afterwards.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2FreeInstance(c: Fmi2Component) {
+    if c.is_null() {
+        return;
+    }
+    let _ = catch_unwind(AssertUnwindSafe(|| {
+        // SAFETY: the caller's contract: ours, and never used again.
+        drop(unsafe { Box::from_raw(c as *mut Component) });
+    }));
+}
+
+// ----------------------------------------------------------------------------------------
+// Initialization, termination, reset
+// ----------------------------------------------------------------------------------------
+
+/// # Safety
+/// `c` from fmi2Instantiate.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetupExperiment(
+    c: Fmi2Component,
+    _tolerance_defined: Fmi2Boolean,
+    _tolerance: Fmi2Real,
+    start_time: Fmi2Real,
+    stop_time_defined: Fmi2Boolean,
+    stop_time: Fmi2Real,
+) -> Fmi2Status {
+    let stop = (stop_time_defined != 0).then_some(stop_time);
+    unsafe {
+        with(c, Func::SetupExperiment, |i| {
+            i.setup_experiment(start_time, stop)
+        })
+    }
+}
+
+/// # Safety
+/// `c` from fmi2Instantiate.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Fmi2Component) -> Fmi2Status {
+    unsafe {
+        with(c, Func::EnterInitializationMode, |i| {
+            i.enter_initialization_mode()
+        })
+    }
+}
+
+/// # Safety
+/// `c` from fmi2Instantiate.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Fmi2Component) -> Fmi2Status {
+    unsafe {
+        with(c, Func::ExitInitializationMode, |i| {
+            i.exit_initialization_mode()
+        })
+    }
+}
+
+/// # Safety
+/// `c` from fmi2Instantiate.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2Terminate(c: Fmi2Component) -> Fmi2Status {
+    unsafe { with(c, Func::Terminate, |i| i.terminate()) }
+}
+
+/// # Safety
+/// `c` from fmi2Instantiate.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2Reset(c: Fmi2Component) -> Fmi2Status {
+    unsafe { with(c, Func::Reset, |i| i.reset()) }
+}
+
+// ----------------------------------------------------------------------------------------
+// Getting and setting values
+// ----------------------------------------------------------------------------------------
+
+macro_rules! get_set {
+    ($get:ident, $set:ident, $c_ty:ty, $get_m:ident, $set_m:ident, $fget:ident, $fset:ident) => {
+        /// # Safety
+        /// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $get(
+            c: Fmi2Component,
+            vr: *const Fmi2ValueReference,
+            nvr: usize,
+            value: *mut $c_ty,
+        ) -> Fmi2Status {
+            unsafe {
+                with(c, Func::$fget, |i| {
+                    let Some(vr) = slice(vr, nvr) else {
+                        return i.null_argument(Func::$fget, "vr");
+                    };
+                    let Some(value) = slice_mut(value, nvr) else {
+                        return i.null_argument(Func::$fget, "value");
+                    };
+                    i.$get_m(vr, value)
+                })
+            }
+        }
+
+        /// # Safety
+        /// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $set(
+            c: Fmi2Component,
+            vr: *const Fmi2ValueReference,
+            nvr: usize,
+            value: *const $c_ty,
+        ) -> Fmi2Status {
+            unsafe {
+                with(c, Func::$fset, |i| {
+                    let Some(vr) = slice(vr, nvr) else {
+                        return i.null_argument(Func::$fset, "vr");
+                    };
+                    let Some(value) = slice(value, nvr) else {
+                        return i.null_argument(Func::$fset, "value");
+                    };
+                    i.$set_m(vr, value)
+                })
+            }
+        }
+    };
+}
+
+get_set!(
+    fmi2GetReal,
+    fmi2SetReal,
+    Fmi2Real,
+    get_real,
+    set_real,
+    GetReal,
+    SetReal
+);
+get_set!(
+    fmi2GetInteger,
+    fmi2SetInteger,
+    Fmi2Integer,
+    get_integer,
+    set_integer,
+    GetInteger,
+    SetInteger
+);
+get_set!(
+    fmi2GetBoolean,
+    fmi2SetBoolean,
+    Fmi2Boolean,
+    get_boolean,
+    set_boolean,
+    GetBoolean,
+    SetBoolean
+);
+
+/// # Safety
+/// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetString(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *mut Fmi2String,
+) -> Fmi2Status {
+    unsafe {
+        with(c, Func::GetString, |i| {
+            let Some(vr) = slice(vr, nvr) else {
+                return i.null_argument(Func::GetString, "vr");
+            };
+            if nvr > 0 && value.is_null() {
+                return i.null_argument(Func::GetString, "value");
+            }
+            i.get_string(vr)
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetString(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *const Fmi2String,
+) -> Fmi2Status {
+    unsafe {
+        with(c, Func::SetString, |i| {
+            let Some(vr) = slice(vr, nvr) else {
+                return i.null_argument(Func::SetString, "vr");
+            };
+            if nvr > 0 && value.is_null() {
+                return i.null_argument(Func::SetString, "value");
+            }
+            i.set_string(vr)
+        })
+    }
+}
+
+// ----------------------------------------------------------------------------------------
+// FMU states
+// ----------------------------------------------------------------------------------------
+
+/// # Safety
+/// FMI 2.0: `c` from fmi2Instantiate; `state` points to NULL or to a state of this instance.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetFMUstate(c: Fmi2Component, state: *mut Fmi2FmuState) -> Fmi2Status {
+    unsafe {
+        with(c, Func::GetFMUstate, |i| {
+            if state.is_null() {
+                return i.null_argument(Func::GetFMUstate, "FMUstate");
+            }
+            if (*state).is_null() {
+                match i.get_fmu_state() {
+                    Ok(snap) => {
+                        *state = Box::into_raw(Box::new(snap)) as Fmi2FmuState;
+                        Status::Ok
+                    }
+                    Err(s) => s,
+                }
+            } else {
+                match snapshot(*state) {
+                    Some(snap) => i.update_fmu_state(snap),
+                    None => foreign_state(i, Func::GetFMUstate),
+                }
+            }
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0: `c` from fmi2Instantiate; `state` a state of this FMU.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetFMUstate(c: Fmi2Component, state: Fmi2FmuState) -> Fmi2Status {
+    unsafe {
+        with(c, Func::SetFMUstate, |i| match snapshot(state) {
+            Some(snap) => i.set_fmu_state(snap),
+            None => foreign_state(i, Func::SetFMUstate),
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0: `c` from fmi2Instantiate; `state` NULL or points to NULL or a state of this FMU.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2FreeFMUstate(
+    c: Fmi2Component,
+    state: *mut Fmi2FmuState,
+) -> Fmi2Status {
+    unsafe {
+        with(c, Func::FreeFMUstate, |i| {
+            let status = i.free_fmu_state();
+            if status != Status::Ok || state.is_null() || (*state).is_null() {
+                return status;
+            }
+            if snapshot(*state).is_none() {
+                return foreign_state(i, Func::FreeFMUstate);
+            }
+            drop(Box::from_raw(*state as *mut Snapshot));
+            *state = null_mut();
+            Status::Ok
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0: `c` from fmi2Instantiate; `state` a state of this FMU; `size` writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+    c: Fmi2Component,
+    state: Fmi2FmuState,
+    size: *mut usize,
+) -> Fmi2Status {
+    unsafe {
+        with(c, Func::SerializedFMUstateSize, |i| {
+            if size.is_null() {
+                return i.null_argument(Func::SerializedFMUstateSize, "size");
+            }
+            let Some(snap) = snapshot(state) else {
+                return foreign_state(i, Func::SerializedFMUstateSize);
+            };
+            match i.serialized_fmu_state_size(snap) {
+                Ok(n) => {
+                    *size = n;
+                    Status::Ok
+                }
+                Err(s) => s,
+            }
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0: `c` from fmi2Instantiate; `state` a state of this FMU; `serialized_state`
+/// points to `size` writable bytes.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SerializeFMUstate(
+    c: Fmi2Component,
+    state: Fmi2FmuState,
+    serialized_state: *mut Fmi2Byte,
+    size: usize,
+) -> Fmi2Status {
+    unsafe {
+        with(c, Func::SerializeFMUstate, |i| {
+            let Some(snap) = snapshot(state) else {
+                return foreign_state(i, Func::SerializeFMUstate);
+            };
+            let Some(out) = slice_mut(serialized_state as *mut u8, size) else {
+                return i.null_argument(Func::SerializeFMUstate, "serializedState");
+            };
+            i.serialize_fmu_state(snap, out)
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0: `c` from fmi2Instantiate; `serialized_state` points to `size` bytes; `state`
+/// writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+    c: Fmi2Component,
+    serialized_state: *const Fmi2Byte,
+    size: usize,
+    state: *mut Fmi2FmuState,
+) -> Fmi2Status {
+    unsafe {
+        with(c, Func::DeSerializeFMUstate, |i| {
+            if state.is_null() {
+                return i.null_argument(Func::DeSerializeFMUstate, "FMUstate");
+            }
+            let Some(bytes) = slice(serialized_state as *const u8, size) else {
+                return i.null_argument(Func::DeSerializeFMUstate, "serializedState");
+            };
+            match i.deserialize_fmu_state(bytes) {
+                Ok(snap) => {
+                    *state = Box::into_raw(Box::new(snap)) as Fmi2FmuState;
+                    Status::Ok
+                }
+                Err(s) => s,
+            }
+        })
+    }
+}
+
+// ----------------------------------------------------------------------------------------
+// Derivatives: declared unsupported in modelDescription.xml
+// ----------------------------------------------------------------------------------------
+
+/// # Safety
+/// `c` from fmi2Instantiate.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+    c: Fmi2Component,
+    _v_unknown_ref: *const Fmi2ValueReference,
+    _n_unknown: usize,
+    _v_known_ref: *const Fmi2ValueReference,
+    _n_known: usize,
+    _dv_known: *const Fmi2Real,
+    _dv_unknown: *mut Fmi2Real,
+) -> Fmi2Status {
+    unsafe {
+        with(c, Func::GetDirectionalDerivative, |i| {
+            i.unsupported(
+                Func::GetDirectionalDerivative,
+                "providesDirectionalDerivative = false in modelDescription.xml",
+            )
+        })
+    }
+}
+
+/// # Safety
+/// `c` from fmi2Instantiate.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+    c: Fmi2Component,
+    _vr: *const Fmi2ValueReference,
+    _nvr: usize,
+    _order: *const Fmi2Integer,
+    _value: *const Fmi2Real,
+) -> Fmi2Status {
+    unsafe {
+        with(c, Func::SetRealInputDerivatives, |i| {
+            i.unsupported(
+                Func::SetRealInputDerivatives,
+                "canInterpolateInputs = false: inputs are held constant over each step",
+            )
+        })
+    }
+}
+
+/// # Safety
+/// `c` from fmi2Instantiate.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+    c: Fmi2Component,
+    _vr: *const Fmi2ValueReference,
+    _nvr: usize,
+    _order: *const Fmi2Integer,
+    _value: *mut Fmi2Real,
+) -> Fmi2Status {
+    unsafe {
+        with(c, Func::GetRealOutputDerivatives, |i| {
+            i.unsupported(
+                Func::GetRealOutputDerivatives,
+                "maxOutputDerivativeOrder = 0 in modelDescription.xml",
+            )
+        })
+    }
+}
+
+// ----------------------------------------------------------------------------------------
+// Co-simulation stepping and status
+// ----------------------------------------------------------------------------------------
+
+/// # Safety
+/// `c` from fmi2Instantiate.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2DoStep(
+    c: Fmi2Component,
+    current_communication_point: Fmi2Real,
+    communication_step_size: Fmi2Real,
+    _no_set_fmu_state_prior_to_current_point: Fmi2Boolean,
+) -> Fmi2Status {
+    unsafe {
+        with(c, Func::DoStep, |i| {
+            i.do_step(current_communication_point, communication_step_size)
+        })
+    }
+}
+
+/// # Safety
+/// `c` from fmi2Instantiate.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2CancelStep(c: Fmi2Component) -> Fmi2Status {
+    unsafe { with(c, Func::CancelStep, |i| i.cancel_step()) }
+}
+
+/// # Safety
+/// FMI 2.0: `c` from fmi2Instantiate; `value` writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetStatus(
+    c: Fmi2Component,
+    kind: c_int,
+    value: *mut Fmi2Status,
+) -> Fmi2Status {
+    unsafe {
+        with(c, Func::GetStatus, |i| {
+            if value.is_null() {
+                return i.null_argument(Func::GetStatus, "value");
+            }
+            match i.get_status(kind) {
+                Ok(s) => {
+                    *value = s as Fmi2Status;
+                    Status::Ok
+                }
+                Err(s) => s,
+            }
+        })
+    }
+}
+
+/// # Safety
+/// FMI 2.0: `c` from fmi2Instantiate; `value` writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetRealStatus(
+    c: Fmi2Component,
+    kind: c_int,
+    value: *mut Fmi2Real,
+) -> Fmi2Status {
+    unsafe {
+        with(c, Func::GetRealStatus, |i| {
+            if value.is_null() {
+                return i.null_argument(Func::GetRealStatus, "value");
+            }
+            match i.get_real_status(kind) {
+                Ok(t) => {
+                    *value = t;
+                    Status::Ok
+                }
+                Err(s) => s,
+            }
+        })
+    }
+}
+
+/// # Safety
+/// `c` from fmi2Instantiate.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetIntegerStatus(
+    c: Fmi2Component,
+    kind: c_int,
+    _value: *mut Fmi2Integer,
+) -> Fmi2Status {
+    unsafe { with(c, Func::GetIntegerStatus, |i| i.get_integer_status(kind)) }
+}
+
+/// # Safety
+/// FMI 2.0: `c` from fmi2Instantiate; `value` writable.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetBooleanStatus(
+    c: Fmi2Component,
+    kind: c_int,
+    value: *mut Fmi2Boolean,
+) -> Fmi2Status {
+    unsafe {
+        with(c, Func::GetBooleanStatus, |i| {
+            if value.is_null() {
+                return i.null_argument(Func::GetBooleanStatus, "value");
+            }
+            match i.get_boolean_status(kind) {
+                Ok(b) => {
+                    *value = Fmi2Boolean::from(b);
+                    Status::Ok
+                }
+                Err(s) => s,
+            }
+        })
+    }
+}
+
+/// # Safety
+/// `c` from fmi2Instantiate.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetStringStatus(
+    c: Fmi2Component,
+    kind: c_int,
+    _value: *mut Fmi2String,
+) -> Fmi2Status {
+    unsafe { with(c, Func::GetStringStatus, |i| i.get_string_status(kind)) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::instance::FMI2_CO_SIMULATION;
+
+    use std::sync::Mutex;
+
+    #[derive(Default)]
+    struct Collect(Mutex<Vec<(Status, String)>>);
+
+    impl Logger for Collect {
+        fn log(&self, status: Status, _category: &str, message: &str) {
+            self.0.lock().unwrap().push((status, message.to_string()));
+        }
+    }
+
+    fn component() -> (Component, Arc<Collect>) {
+        let log = Arc::new(Collect::default());
+        let guid = model_description::guid();
+        let inst = Instance::instantiate(
+            Some("p"),
+            FMI2_CO_SIMULATION,
+            Some(&guid),
+            log.clone(),
+            false,
+        )
+        .unwrap();
+        let logger: Arc<dyn Logger> = log.clone();
+        (Component::new(logger, inst), log)
+    }
+
+    #[test]
+    fn a_panic_becomes_fatal_with_a_message_and_the_instance_stays_dead() {
+        let (comp, log) = component();
+        let s = guarded(&comp, Func::DoStep, |_| panic!("deliberate test panic"));
+        assert_eq!(s, Status::Fatal);
+        let (status, msg) = log.0.lock().unwrap().last().cloned().unwrap();
+        assert_eq!(status, Status::Fatal);
+        assert!(
+            msg.contains("fmi2DoStep") && msg.contains("deliberate test panic"),
+            "{msg}"
+        );
+        // Every later call is refused, none panics.
+        let s = guarded(&comp, Func::Reset, |i| i.reset());
+        assert_eq!(s, Status::Error);
+        let s = guarded(&comp, Func::GetReal, |i| {
+            assert_eq!(i.state(), crate::machine::State::Fatal);
+            Status::Ok
+        });
+        assert_eq!(s, Status::Ok, "the busy flag was released by the unwinding");
+    }
+
+    #[test]
+    fn a_concurrent_call_on_one_instance_is_refused() {
+        let (comp, log) = component();
+        let s = guarded(&comp, Func::GetReal, |_| {
+            guarded(&comp, Func::DoStep, |i| i.reset())
+        });
+        assert_eq!(s, Status::Error);
+        let msg = log.0.lock().unwrap().last().cloned().unwrap().1;
+        assert!(
+            msg.starts_with("fmi2DoStep: refused: another call"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn escaping_keeps_the_text_and_drops_nuls() {
+        assert_eq!(printf_escape("50% of %s"), "50%% of %%s");
+        assert_eq!(c_text("a\0b").as_bytes(), b"ab");
+    }
+}

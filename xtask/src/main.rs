@@ -1,0 +1,64 @@
+//! Project tasks, run as `cargo xtask <task>`:
+//!
+//! - `fmu`: build the FMU in release, render `modelDescription.xml` and the documentation
+//!   from the variable table, zip `target/fmu/InsCoast.fmu`, then load the packaged file
+//!   through the `fmi` crate and run the default experiment once.
+//! - `test`: the one test command: fmt check, clippy `-D warnings`, `fmu`, every workspace
+//!   test, then the external FMI masters (fmpy, fmutool, libcosimpy) from a venv it creates,
+//!   their results compared with the Rust import's.
+
+mod check;
+mod import_run;
+mod package;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// The workspace root (xtask lives one level below it).
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask is inside the workspace")
+        .to_path_buf()
+}
+
+/// Cargo's target directory: `CARGO_TARGET_DIR` if set, else `<root>/target`.
+pub fn target_dir() -> PathBuf {
+    match std::env::var_os("CARGO_TARGET_DIR") {
+        Some(d) => {
+            let d = PathBuf::from(d);
+            if d.is_absolute() { d } else { root().join(d) }
+        }
+        None => root().join("target"),
+    }
+}
+
+/// Where `cargo xtask fmu` writes the FMU.
+pub fn fmu_path() -> PathBuf {
+    target_dir().join("fmu").join("InsCoast.fmu")
+}
+
+/// The cargo that runs us (so the same toolchain builds everything).
+pub fn cargo() -> std::process::Command {
+    std::process::Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()))
+}
+
+const USAGE: &str = "usage: cargo xtask <fmu | test>
+  fmu   build, package and smoke-run target/fmu/InsCoast.fmu
+  test  fmt, clippy, fmu, all tests and the external FMI masters";
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let result = match args.first().map(String::as_str) {
+        Some("fmu") if args.len() == 1 => package::fmu().map(|_| ()),
+        Some("test") if args.len() == 1 => check::test(),
+        _ => Err(USAGE.to_string()),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("xtask: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
