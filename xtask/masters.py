@@ -29,8 +29,7 @@ def run_libcosim(fmu, out, seed, step_s, stop_s, every):
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
 
-    from libcosimpy.CosimEnums import CosimLogLevel
-    from libcosimpy.CosimLogging import log_output_level
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
 
     log_output_level(CosimLogLevel.WARNING)
     step_ns = round(step_s * 1e9)

@@ -55,6 +55,18 @@ pub fn test() -> Result<(), String> {
     external(&fmu)
 }
 
+/// `cargo xtask masters`: the external checks on the FMU `cargo xtask fmu` made.
+pub fn masters() -> Result<(), String> {
+    let fmu = crate::fmu_path();
+    if !fmu.exists() {
+        return Err(format!(
+            "{} is missing: run `cargo xtask fmu` first",
+            fmu.display()
+        ));
+    }
+    external(&fmu)
+}
+
 fn banner(title: &str) {
     println!("\n==== xtask test: {title}");
 }
@@ -319,20 +331,25 @@ fn external(fmu: &Path) -> Result<(), String> {
     }
 }
 
-/// fmutool prints its findings and exits 0 either way in some versions: pass only on a
-/// zero exit *and* no reported error.
+/// fmutool prefixes each line with its level (`INFO     | …`, `ERROR    | …`): pass only on
+/// a zero exit, no ERROR or WARNING line, and its own "No semantic error" verdict.
 fn fmutool_verdict(exit_ok: bool, out: &str) -> Result<String, String> {
     let bad: Vec<&str> = out
         .lines()
         .filter(|l| {
-            let u = l.to_ascii_uppercase();
-            u.contains("ERROR") || u.contains("FAIL") || u.contains("INVALID")
+            let level = l.split('|').next().unwrap_or("").trim();
+            matches!(level, "ERROR" | "WARNING" | "CRITICAL")
         })
         .collect();
-    if exit_ok && bad.is_empty() {
-        Ok(out.lines().last().unwrap_or("").trim().to_string())
-    } else {
-        Err(format!("exit ok = {exit_ok}, findings:\n{out}"))
+    let verdict = out.lines().find(|l| l.contains("No semantic error"));
+    match verdict {
+        Some(v) if exit_ok && bad.is_empty() => {
+            Ok(v.split('|').nth(1).unwrap_or(v).trim().to_string())
+        }
+        _ => Err(format!(
+            "exit ok = {exit_ok}, {} error/warning line(s):\n{out}",
+            bad.len()
+        )),
     }
 }
 
@@ -420,9 +437,49 @@ mod tests {
     use super::*;
 
     #[test]
+    fn compare_passes_identical_values_and_fails_a_differing_one() {
+        let columns = crate::import_run::output_columns();
+        let row = |t: f64, x: f64| (t, vec![x; columns.len()]);
+        let reference = Record {
+            columns: columns.clone(),
+            rows: (0..=10)
+                .map(|k| row(k as f64 * 0.1, 1.5 + k as f64))
+                .collect(),
+        };
+        let csv = |bump: f64| {
+            let mut s = std::iter::once("time".to_string())
+                .chain(columns.iter().map(|v| format!("\"{}\"", v.name)))
+                .collect::<Vec<_>>()
+                .join(",");
+            for k in 0..=10 {
+                let x = 1.5 + k as f64 + if k == 7 { bump } else { 0.0 };
+                s.push_str(&format!("\n{}", k as f64 * 0.1));
+                for _ in &columns {
+                    s.push_str(&format!(",{x:?}"));
+                }
+            }
+            let p = std::env::temp_dir().join(format!("xtask-compare-{bump}.csv"));
+            fs::write(&p, s).unwrap();
+            p
+        };
+        let ok = compare(&csv(0.0), &reference, 0.1).unwrap();
+        assert!(ok.contains("bit-identical"), "{ok}");
+        let err = compare(&csv(1e-6), &reference, 0.1).unwrap_err();
+        assert!(err.contains("t = 0.7"), "{err}");
+        // Below the tolerance: passes, but not as bit-identical.
+        let near = compare(&csv(1e-14), &reference, 0.1).unwrap();
+        assert!(near.contains("largest relative difference"), "{near}");
+    }
+
+    #[test]
     fn fmutool_findings_fail_the_check() {
-        assert!(fmutool_verdict(true, "Checking modelDescription.xml\nno issue found").is_ok());
-        assert!(fmutool_verdict(true, "ERROR: unit 'x' undeclared").is_err());
-        assert!(fmutool_verdict(false, "").is_err());
+        let good = "INFO     | This FMU seems to be compliant with FMI-2.0.\n\
+                    INFO     | No semantic error against the FMI-2 standard.";
+        assert!(fmutool_verdict(true, good).is_ok());
+        let bad = "ERROR    | Variable 'x': causality='output' and variability='fixed'\n\
+                   ERROR    | 1 semantic error(s) against the FMI-2 standard.";
+        assert!(fmutool_verdict(true, bad).is_err());
+        assert!(fmutool_verdict(false, good).is_err());
+        assert!(fmutool_verdict(true, "INFO     | nothing checked").is_err());
     }
 }

@@ -6,6 +6,7 @@
 //! - `test`: the one test command: fmt check, clippy `-D warnings`, `fmu`, every workspace
 //!   test, then the external FMI masters (fmpy, fmutool, libcosimpy) from a venv it creates,
 //!   their results compared with the Rust import's.
+//! - `masters`: only that last part, on the FMU already packaged.
 
 mod check;
 mod import_run;
@@ -43,15 +44,17 @@ pub fn cargo() -> std::process::Command {
     std::process::Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()))
 }
 
-const USAGE: &str = "usage: cargo xtask <fmu | test>
-  fmu   build, package and smoke-run target/fmu/InsCoast.fmu
-  test  fmt, clippy, fmu, all tests and the external FMI masters";
+const USAGE: &str = "usage: cargo xtask <fmu | test | masters>
+  fmu      build, package and smoke-run target/fmu/InsCoast.fmu
+  test     fmt, clippy, fmu, all tests and the external FMI masters (the one test command)
+  masters  only the external FMI masters, on the FMU already packaged";
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
         Some("fmu") if args.len() == 1 => package::fmu().map(|_| ()),
         Some("test") if args.len() == 1 => check::test(),
+        Some("masters") if args.len() == 1 => check::masters(),
         _ => Err(USAGE.to_string()),
     };
     match result {
