@@ -120,7 +120,11 @@ fn negative_seed() {
 fn boolean_other_than_0_or_1() {
     refused(
         "bad-bool",
-        &["fmi2SetBoolean", "gnss_available = 2", "fmi2True (1) or fmi2False (0)"],
+        &[
+            "fmi2SetBoolean",
+            "gnss_available = 2",
+            "fmi2True (1) or fmi2False (0)",
+        ],
         |i| Common::set_boolean(i, &[vr("gnss_available")], &[2]).is_err(),
     );
 }
@@ -135,7 +139,11 @@ fn unknown_value_reference_and_wrong_type() {
     // seed is an Integer: its value reference is no Real's.
     refused(
         "bad-vr-type",
-        &["fmi2SetReal", &format!("value reference {}", vr("seed")), "no Real variable"],
+        &[
+            "fmi2SetReal",
+            &format!("value reference {}", vr("seed")),
+            "no Real variable",
+        ],
         |i| set_real(i, "seed", 3.0),
     );
 }
@@ -157,7 +165,11 @@ fn fixed_parameter_after_initialization_but_tunable_is_fine() {
     inst.do_step(0.0, 0.01, true).expect("still stepping");
     refused(
         "bad-fixed",
-        &["fmi2SetInteger", "seed is a fixed parameter", "before fmi2ExitInitializationMode"],
+        &[
+            "fmi2SetInteger",
+            "seed is a fixed parameter",
+            "before fmi2ExitInitializationMode",
+        ],
         |i| Common::set_integer(i, &[vr("seed")], &[2]).is_err(),
     );
     refused(
@@ -211,12 +223,19 @@ fn communication_point_not_the_previous_end() {
 fn calls_in_the_wrong_state() {
     refused_before_init(
         "bad-state-step",
-        &["fmi2DoStep", "not allowed in state Instantiated", "StepComplete"],
+        &[
+            "fmi2DoStep",
+            "not allowed in state Instantiated",
+            "StepComplete",
+        ],
         |i| i.do_step(0.0, 0.01, true).is_err(),
     );
     refused_before_init(
         "bad-state-exit",
-        &["fmi2ExitInitializationMode", "not allowed in state Instantiated"],
+        &[
+            "fmi2ExitInitializationMode",
+            "not allowed in state Instantiated",
+        ],
         |i| Common::exit_initialization_mode(i).is_err(),
     );
     refused(
@@ -225,10 +244,14 @@ fn calls_in_the_wrong_state() {
         |i| Common::setup_experiment(i, None, 0.0, None).is_err(),
     );
     // After an error only reading, restoring, reset and free remain.
-    refused("bad-state-after-error", &["fmi2DoStep", "not allowed in state Error"], |i| {
-        assert!(i.do_step(0.0, -1.0, true).is_err());
-        i.do_step(0.0, 0.01, true).is_err()
-    });
+    refused(
+        "bad-state-after-error",
+        &["fmi2DoStep", "not allowed in state Error"],
+        |i| {
+            assert!(i.do_step(0.0, -1.0, true).is_err());
+            i.do_step(0.0, 0.01, true).is_err()
+        },
+    );
     refused(
         "bad-state-terminated",
         &["fmi2SetReal", "not allowed in state Terminated"],
@@ -280,17 +303,25 @@ fn strings_debug_logging_and_status() {
         &["fmi2GetString", "value reference 0", "no String variables"],
         |i| Common::get_string(i, &[0], &mut [CString::default()]).is_err(),
     );
-    refused("bad-set-string", &["fmi2SetString", "no String variables"], |i| {
-        Common::set_string(i, &[5], &[CString::new("x").unwrap()]).is_err()
-    });
+    refused(
+        "bad-set-string",
+        &["fmi2SetString", "no String variables"],
+        |i| Common::set_string(i, &[5], &[CString::new("x").unwrap()]).is_err(),
+    );
     refused(
         "bad-category",
-        &["fmi2SetDebugLogging", "category \"logEverything\"", "must be one of"],
+        &[
+            "fmi2SetDebugLogging",
+            "category \"logEverything\"",
+            "must be one of",
+        ],
         |i| Common::set_debug_logging(i, true, &["logEverything"]).is_err(),
     );
-    refused("bad-cancel", &["fmi2CancelStep", "nothing to cancel"], |i| {
-        i.cancel_step().is_err()
-    });
+    refused(
+        "bad-cancel",
+        &["fmi2CancelStep", "nothing to cancel"],
+        |i| i.cancel_step().is_err(),
+    );
     refused(
         "bad-pending",
         &["fmi2GetStringStatus", "fmi2PendingStatus", "not supported"],
@@ -320,10 +351,19 @@ fn raw_instantiate(
     let cb = callbacks();
     let cname = CString::new(name).unwrap();
     let cguid = CString::new(guid).unwrap();
-    let functions: *const binding::fmi2CallbackFunctions = if with_callbacks { &*cb } else { null() };
+    let functions: *const binding::fmi2CallbackFunctions =
+        if with_callbacks { &*cb } else { null() };
     // SAFETY: valid C strings, callbacks NULL or valid.
     let c = unsafe {
-        lib.fmi2Instantiate(cname.as_ptr(), fmu_type, cguid.as_ptr(), null(), functions, 0, 0)
+        lib.fmi2Instantiate(
+            cname.as_ptr(),
+            fmu_type,
+            cguid.as_ptr(),
+            null(),
+            functions,
+            0,
+            0,
+        )
     };
     if !c.is_null() {
         unsafe { lib.fmi2FreeInstance(c) };
@@ -335,12 +375,38 @@ fn raw_instantiate(
 fn instantiate_refuses_wrong_guid_model_exchange_and_missing_callbacks() {
     let cs = binding::fmi2Type_fmi2CoSimulation;
     let guid = model_description::guid();
-    assert!(raw_instantiate("bad-guid", cs, "{00000000-0000-0000-0000-000000000000}", true).is_null());
-    assert_logged("bad-guid", &["fmi2Instantiate", "fmuGUID", "must equal this binary's GUID"]);
+    assert!(
+        raw_instantiate(
+            "bad-guid",
+            cs,
+            "{00000000-0000-0000-0000-000000000000}",
+            true
+        )
+        .is_null()
+    );
+    assert_logged(
+        "bad-guid",
+        &[
+            "fmi2Instantiate",
+            "fmuGUID",
+            "must equal this binary's GUID",
+        ],
+    );
     assert!(raw_instantiate("bad-me", binding::fmi2Type_fmi2ModelExchange, &guid, true).is_null());
-    assert_logged("bad-me", &["fmi2Instantiate", "fmuType = fmi2ModelExchange", "Co-Simulation only"]);
+    assert_logged(
+        "bad-me",
+        &[
+            "fmi2Instantiate",
+            "fmuType = fmi2ModelExchange",
+            "Co-Simulation only",
+        ],
+    );
     assert!(raw_instantiate("  ", cs, &guid, true).is_null());
     assert_logged("  ", &["fmi2Instantiate", "instanceName", "non-blank"]);
+    // A printf conversion in a logged value reaches the master as text: the FMU escapes it
+    // (a `%n` passed through unescaped would make the master's vsnprintf write memory).
+    assert!(raw_instantiate("bad-printf", cs, "%s%s%n%d", true).is_null());
+    assert_logged("bad-printf", &["fmuGUID = \"%s%s%n%d\""]);
     // No callbacks, no logger: nothing to log to, but NULL and no crash.
     assert!(raw_instantiate("bad-nocb", cs, &guid, false).is_null());
     let import = import();
@@ -380,7 +446,10 @@ fn null_pointers_are_refused() {
         assert_logged("bad-null", &["fmi2GetFMUstate", "FMUstate = NULL rejected"]);
         // A NULL component has no logger to report to, but must not crash either.
         assert_eq!(r.lib.fmi2DoStep(null_mut(), 0.0, 0.01, 1), ERROR);
-        assert_eq!(r.lib.fmi2GetReal(null_mut(), v.as_ptr(), 1, x.as_mut_ptr()), ERROR);
+        assert_eq!(
+            r.lib.fmi2GetReal(null_mut(), v.as_ptr(), 1, x.as_mut_ptr()),
+            ERROR
+        );
         r.lib.fmi2FreeInstance(null_mut());
     }
 }
@@ -395,30 +464,65 @@ fn unsupported_functions_answer_with_a_reason() {
     let mut x = [0.0];
     unsafe {
         assert_eq!(
-            r.lib.fmi2GetDirectionalDerivative(r.c, v.as_ptr(), 1, v.as_ptr(), 1, x.as_ptr(), x.as_mut_ptr()),
+            r.lib.fmi2GetDirectionalDerivative(
+                r.c,
+                v.as_ptr(),
+                1,
+                v.as_ptr(),
+                1,
+                x.as_ptr(),
+                x.as_mut_ptr()
+            ),
             ERROR
         );
-        assert_logged("bad-unsupported", &["fmi2GetDirectionalDerivative", "providesDirectionalDerivative = false"]);
+        assert_logged(
+            "bad-unsupported",
+            &[
+                "fmi2GetDirectionalDerivative",
+                "providesDirectionalDerivative = false",
+            ],
+        );
         assert_eq!(r.lib.fmi2Reset(r.c), OK);
         r.start();
         let input = [vr("truth_fx_mps2")];
         assert_eq!(
-            r.lib.fmi2SetRealInputDerivatives(r.c, input.as_ptr(), 1, order.as_ptr(), x.as_ptr()),
+            r.lib
+                .fmi2SetRealInputDerivatives(r.c, input.as_ptr(), 1, order.as_ptr(), x.as_ptr()),
             ERROR
         );
-        assert_logged("bad-unsupported", &["fmi2SetRealInputDerivatives", "canInterpolateInputs = false"]);
+        assert_logged(
+            "bad-unsupported",
+            &[
+                "fmi2SetRealInputDerivatives",
+                "canInterpolateInputs = false",
+            ],
+        );
         assert_eq!(r.lib.fmi2Reset(r.c), OK);
         r.start();
         assert_eq!(
-            r.lib.fmi2GetRealOutputDerivatives(r.c, v.as_ptr(), 1, order.as_ptr(), x.as_mut_ptr()),
+            r.lib
+                .fmi2GetRealOutputDerivatives(r.c, v.as_ptr(), 1, order.as_ptr(), x.as_mut_ptr()),
             ERROR
         );
-        assert_logged("bad-unsupported", &["fmi2GetRealOutputDerivatives", "maxOutputDerivativeOrder = 0"]);
+        assert_logged(
+            "bad-unsupported",
+            &[
+                "fmi2GetRealOutputDerivatives",
+                "maxOutputDerivativeOrder = 0",
+            ],
+        );
         assert_eq!(r.lib.fmi2Reset(r.c), OK);
         r.start();
         let mut n = 0;
-        assert_eq!(r.lib.fmi2GetIntegerStatus(r.c, binding::fmi2StatusKind_fmi2DoStepStatus, &mut n), ERROR);
-        assert_logged("bad-unsupported", &["fmi2GetIntegerStatus", "no integer status"]);
+        assert_eq!(
+            r.lib
+                .fmi2GetIntegerStatus(r.c, binding::fmi2StatusKind_fmi2DoStepStatus, &mut n),
+            ERROR
+        );
+        assert_logged(
+            "bad-unsupported",
+            &["fmi2GetIntegerStatus", "no integer status"],
+        );
     }
 }
 
@@ -433,8 +537,19 @@ fn serialize_with_the_wrong_size_is_refused() {
         let mut size = 0usize;
         assert_eq!(r.lib.fmi2SerializedFMUstateSize(r.c, state, &mut size), OK);
         let mut buf = vec![0 as binding::fmi2Byte; size];
-        assert_eq!(r.lib.fmi2SerializeFMUstate(r.c, state, buf.as_mut_ptr(), size - 1), ERROR);
-        assert_logged("bad-size", &["fmi2SerializeFMUstate", &format!("size = {}", size - 1), &size.to_string()]);
+        assert_eq!(
+            r.lib
+                .fmi2SerializeFMUstate(r.c, state, buf.as_mut_ptr(), size - 1),
+            ERROR
+        );
+        assert_logged(
+            "bad-size",
+            &[
+                "fmi2SerializeFMUstate",
+                &format!("size = {}", size - 1),
+                &size.to_string(),
+            ],
+        );
         // FMU states can still be freed in the error state, and freeing NULL is a no-op.
         assert_eq!(r.lib.fmi2FreeFMUstate(r.c, &mut state), OK);
         assert!(state.is_null());

@@ -12,7 +12,11 @@ use model_description::{Causality, Inputs, Parameters, VARIABLES};
 /// Steps `inst` and `sim` side by side from 0 in steps of `h_s`, comparing every output
 /// after every step.
 fn lockstep(inst: &mut fmi::fmi2::instance::InstanceCS, sim: &mut Simulation, h_s: f64, n: usize) {
-    assert_eq!(fmu_outputs(inst), reference_outputs(&sim.outputs()), "t = 0");
+    assert_eq!(
+        fmu_outputs(inst),
+        reference_outputs(&sim.outputs()),
+        "t = 0"
+    );
     for k in 0..n {
         inst.do_step(k as f64 * h_s, h_s, true).expect("fmi2DoStep");
         sim.advance_to((k + 1) as f64 * h_s).unwrap();
@@ -64,7 +68,11 @@ fn inputs_and_a_moving_truth_go_through_unchanged() {
     let mut coast = [0.0];
     Common::get_real(&mut inst, &[vr("coast_time_s")], &mut coast).unwrap();
     // The last re-initialisation was at the start of the last GNSS step, t = 0.99 s.
-    assert!((coast[0] - 4.01).abs() < 1e-9, "coasting since t = 0.99 s: {}", coast[0]);
+    assert!(
+        (coast[0] - 4.01).abs() < 1e-9,
+        "coasting since t = 0.99 s: {}",
+        coast[0]
+    );
 
     // Truth from inputs, changing every step.
     params.truth_trajectory = 0;
@@ -87,19 +95,28 @@ fn inputs_and_a_moving_truth_go_through_unchanged() {
     let vrs: Vec<u32> = names.iter().map(|n| vr(n)).collect();
     for k in 0..300 {
         let t = k as f64 * 0.01;
-        let u = [0.3 * t.sin(), -0.2, -9.80665 + 0.1 * t.cos(), 0.5, -0.3 * t, 2.0];
+        let u = [
+            0.3 * t.sin(),
+            -0.2,
+            -9.80665 + 0.1 * t.cos(),
+            0.5,
+            -0.3 * t,
+            2.0,
+        ];
         Common::set_real(&mut inst, &vrs, &u).unwrap();
         for (name, x) in names.iter().zip(u) {
-            inputs
-                .set(name, model_description::Value::Real(x))
-                .unwrap();
+            inputs.set(name, model_description::Value::Real(x)).unwrap();
         }
         inputs.gnss_available = false;
         sim.set_inputs(&inputs);
         inst.do_step(t, 0.01, true).unwrap();
         sim.advance_to((k + 1) as f64 * 0.01).unwrap();
         let (a, b) = (fmu_outputs(&mut inst), reference_outputs(&sim.outputs()));
-        assert!(a == b, "truth inputs, step {k}: differ in {:?}", differing(&a, &b));
+        assert!(
+            a == b,
+            "truth inputs, step {k}: differ in {:?}",
+            differing(&a, &b)
+        );
     }
 }
 
@@ -115,10 +132,22 @@ fn two_instances_at_once_interleaved_stay_independent() {
         b.do_step(t, 0.01, true).unwrap();
         ra.advance_to(t + 0.01).unwrap();
         rb.advance_to(t + 0.01).unwrap();
-        assert_eq!(fmu_outputs(&mut a), reference_outputs(&ra.outputs()), "a, step {k}");
-        assert_eq!(fmu_outputs(&mut b), reference_outputs(&rb.outputs()), "b, step {k}");
+        assert_eq!(
+            fmu_outputs(&mut a),
+            reference_outputs(&ra.outputs()),
+            "a, step {k}"
+        );
+        assert_eq!(
+            fmu_outputs(&mut b),
+            reference_outputs(&rb.outputs()),
+            "b, step {k}"
+        );
     }
-    assert_ne!(fmu_outputs(&mut a), fmu_outputs(&mut b), "different seeds differ");
+    assert_ne!(
+        fmu_outputs(&mut a),
+        fmu_outputs(&mut b),
+        "different seeds differ"
+    );
 }
 
 #[test]
@@ -150,7 +179,10 @@ fn instances_on_several_threads_match_their_references() {
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     });
-    assert_eq!(results[0].1, results[3].1, "same seed on two threads: same numbers");
+    assert_eq!(
+        results[0].1, results[3].1,
+        "same seed on two threads: same numbers"
+    );
     assert_ne!(results[0].1, results[1].1);
 }
 
@@ -181,9 +213,21 @@ fn outputs_do_not_depend_on_the_communication_step_size() {
     for (i, ((a, b), c)) in fine.iter().zip(&coarse).zip(&odd).enumerate() {
         let t = 3.7 * (i + 1) as f64;
         sim.advance_to(t).unwrap();
-        assert!(a == b, "t = {t}: 0.01 vs 0.1 s steps differ in {:?}", differing(a, b));
-        assert!(a == c, "t = {t}: 0.01 vs 0.037 s steps differ in {:?}", differing(a, c));
-        assert_eq!(a, &reference_outputs(&sim.outputs()), "t = {t}: vs in-process");
+        assert!(
+            a == b,
+            "t = {t}: 0.01 vs 0.1 s steps differ in {:?}",
+            differing(a, b)
+        );
+        assert!(
+            a == c,
+            "t = {t}: 0.01 vs 0.037 s steps differ in {:?}",
+            differing(a, c)
+        );
+        assert_eq!(
+            a,
+            &reference_outputs(&sim.outputs()),
+            "t = {t}: vs in-process"
+        );
     }
 
     // Irregular steps that land on 3.7 s.
@@ -195,6 +239,24 @@ fn outputs_do_not_depend_on_the_communication_step_size() {
     }
     inst.do_step(t, 3.7 - t, true).unwrap();
     assert_eq!(fmu_outputs(&mut inst), fine[0], "irregular steps to 3.7 s");
+}
+
+#[test]
+fn a_later_start_time_shifts_the_run() {
+    let import = import();
+    let mut inst = import.instantiate_cs("start-5", false, false).unwrap();
+    Common::setup_experiment(&mut inst, None, 5.0, Some(7.0)).unwrap();
+    Common::enter_initialization_mode(&mut inst).unwrap();
+    Common::exit_initialization_mode(&mut inst).unwrap();
+    let mut sim = reference(1);
+    let mut t = 5.0;
+    for _ in 0..20 {
+        inst.do_step(t, 0.1, true).unwrap();
+        t += 0.1;
+    }
+    sim.advance_to(2.0).unwrap();
+    assert_eq!(fmu_outputs(&mut inst), reference_outputs(&sim.outputs()));
+    assert!(inst.do_step(t, 0.1, true).is_err(), "7 s is the stop time");
 }
 
 #[test]

@@ -60,7 +60,11 @@ fn exported_symbols_are_exactly_the_fmi2_api() {
         .arg(&so)
         .output()
         .expect("nm (binutils) must be installed to check the exports");
-    assert!(out.status.success(), "nm failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "nm failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8(out.stdout).unwrap();
     let mut exported = BTreeSet::new();
     for line in text.lines() {

@@ -29,7 +29,10 @@ fn get_and_set_state_continue_bit_identically() {
     inst.set_fmu_state(&saved).ok().expect("fmi2SetFMUstate");
     assert_eq!(fmu_outputs(&mut inst), at5, "restored outputs at 5 s");
     let again = run(&mut inst, 5.0, 500);
-    assert!(first == again, "the continuation after fmi2SetFMUstate differs");
+    assert!(
+        first == again,
+        "the continuation after fmi2SetFMUstate differs"
+    );
     // The in-process model agrees too, so the state is not merely self-consistent.
     let mut sim = reference(31);
     sim.advance_to(10.0).unwrap();
@@ -37,7 +40,10 @@ fn get_and_set_state_continue_bit_identically() {
     // Restoring also rewinds the communication point: 10 s is no longer the step's end.
     inst.set_fmu_state(&saved).ok().unwrap();
     assert!(inst.do_step(10.0, 0.01, true).is_err());
-    assert_logged("state-getset", &["fmi2DoStep", "currentCommunicationPoint = 10"]);
+    assert_logged(
+        "state-getset",
+        &["fmi2DoStep", "currentCommunicationPoint = 10"],
+    );
 }
 
 #[test]
@@ -46,7 +52,9 @@ fn serialized_state_continues_bit_identically_in_another_instance() {
     let mut inst = started(&import, "state-ser-a", 32);
     run(&mut inst, 0.0, 500);
     let saved = inst.get_fmu_state().unwrap();
-    let blob = inst.serialize_fmu_state(&saved).expect("fmi2SerializeFMUstate");
+    let blob = inst
+        .serialize_fmu_state(&saved)
+        .expect("fmi2SerializeFMUstate");
     let first = run(&mut inst, 5.0, 500);
 
     // A fresh instance, never initialized, takes the blob and continues.
@@ -56,7 +64,10 @@ fn serialized_state_continues_bit_identically_in_another_instance() {
         .expect("fmi2DeSerializeFMUstate");
     other.set_fmu_state(&restored).ok().unwrap();
     let again = run(&mut other, 5.0, 500);
-    assert!(first == again, "continuation from the deserialized state differs");
+    assert!(
+        first == again,
+        "continuation from the deserialized state differs"
+    );
 
     // Serializing the restored state gives the same bytes: nothing was lost or added.
     let blob2 = other.serialize_fmu_state(&restored).unwrap();

@@ -1,8 +1,8 @@
 //! `cargo xtask test`: fmt check, clippy `-D warnings`, packaging, every workspace test, then
 //! the external FMI masters on the packaged FMU from a venv made here (`target/venv`):
 //! `fmpy validate`, `fmutool -check`, an `fmpy simulate` co-simulation, a hand-stepped fmpy
-//! run with an irregular step, a libcosim run, the fmpy example and, when present, the Dask
-//! campaign check. Master results are compared with the Rust import's run of the same
+//! run with an odd step size, a libcosim run, the fmpy example and, when present, the Dask
+//! campaign (the FMU on 2 workers against the native CLI, run by run). Master results are compared with the Rust import's run of the same
 //! experiment, value by value; the last line says `N passed, N failed`.
 
 use std::fs;
@@ -298,19 +298,8 @@ fn external(fmu: &Path) -> Result<(), String> {
 
     let dask = root().join("examples").join("dask_campaign.py");
     if dask.exists() {
-        tally.check("examples/dask_campaign.py --check", || {
-            let o = capture(
-                Command::new(&py)
-                    .arg(&dask)
-                    .arg("--check")
-                    .env("INSCOAST_FMU", fmu),
-            )?;
-            let t = text(&o);
-            if o.status.success() {
-                Ok(t.lines().last().unwrap_or("").trim().to_string())
-            } else {
-                Err(format!("failed ({}):\n{t}", o.status))
-            }
+        tally.check("Dask campaign (2 workers, 50 runs) vs native CLI", || {
+            dask_check(&py, fmu, &out_dir)
         });
     } else {
         println!("\n(examples/dask_campaign.py not present: its check is skipped)");
@@ -328,6 +317,68 @@ fn external(fmu: &Path) -> Result<(), String> {
             "external checks failed: {}",
             tally.failed.join(", ")
         ))
+    }
+}
+
+/// Runs of the Dask check: 50 runs over 2 workers (the campaign issue's figure).
+const DASK_RUNS: &str = "50";
+
+/// The distributed path, proven: the same 50 runs by the native CLI (`inscoast campaign
+/// --dump-final`) and by `examples/dask_campaign.py` (fmpy on 2 Dask workers), compared run
+/// by run by `examples/check_final_errors.py` to 1e-12 m.
+fn dask_check(py: &Path, fmu: &Path, out_dir: &Path) -> Result<String, String> {
+    let examples = root().join("examples");
+    let checker = examples.join("check_final_errors.py");
+    if !checker.exists() {
+        return Err(format!("{} is missing", checker.display()));
+    }
+    let native = out_dir.join("native_final.json");
+    let dask = out_dir.join("dask_final.json");
+    let _ = fs::remove_file(&native);
+    let _ = fs::remove_file(&dask);
+    let common = ["--seed", "1", "--runs", DASK_RUNS, "--duration-s", "20"];
+    let o = capture(
+        cargo()
+            .args([
+                "run",
+                "--release",
+                "--quiet",
+                "-p",
+                "inscoast-cli",
+                "--",
+                "campaign",
+            ])
+            .args(common)
+            .arg("--dump-final")
+            .arg(&native),
+    )?;
+    if !o.status.success() {
+        return Err(format!("inscoast campaign failed:\n{}", text(&o)));
+    }
+    let o = capture(
+        Command::new(py)
+            .arg(examples.join("dask_campaign.py"))
+            .arg("--fmu")
+            .arg(fmu)
+            .args(common)
+            .args(["--workers", "2", "--out"])
+            .arg(&dask),
+    )?;
+    if !o.status.success() {
+        return Err(format!("dask_campaign.py failed:\n{}", text(&o)));
+    }
+    let o = capture(
+        Command::new(py)
+            .arg(&checker)
+            .arg(&native)
+            .arg(&dask)
+            .args(["--tol", "1e-12"]),
+    )?;
+    let t = text(&o);
+    if o.status.success() {
+        Ok(t.lines().last().unwrap_or("").trim().to_string())
+    } else {
+        Err(format!("native and Dask runs differ:\n{t}"))
     }
 }
 

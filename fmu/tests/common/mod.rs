@@ -245,7 +245,10 @@ impl Raw {
     pub fn start(&self) {
         // SAFETY: a live component.
         unsafe {
-            assert_eq!(self.lib.fmi2SetupExperiment(self.c, 0, 0.0, 0.0, 0, 0.0), OK);
+            assert_eq!(
+                self.lib.fmi2SetupExperiment(self.c, 0, 0.0, 0.0, 0, 0.0),
+                OK
+            );
             assert_eq!(self.lib.fmi2EnterInitializationMode(self.c), OK);
             assert_eq!(self.lib.fmi2ExitInitializationMode(self.c), OK);
         }
