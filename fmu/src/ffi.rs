@@ -107,6 +107,12 @@ struct Component {
     inner: UnsafeCell<Instance>,
 }
 
+// A component may be created on one thread and called on another: the instance must be Send.
+const _: fn() = || {
+    fn send<T: Send>() {}
+    send::<Instance>();
+};
+
 // SAFETY: `inner` is only reached through `guarded`, which holds `busy` for the whole
 // access, so at most one thread touches the instance at a time; the logger is Sync.
 unsafe impl Sync for Component {}

@@ -67,13 +67,16 @@ pub trait Logger: Send + Sync {
 
 /// The log categories of FMI 2.0 section 2.2.4 that `fmi2SetDebugLogging` accepts. Errors are
 /// logged whatever is switched on; `logEvents`/`logAll` add the progress messages.
-pub const LOG_CATEGORIES: [&str; 7] = [
+pub const LOG_CATEGORIES: [&str; 10] = [
     "logEvents",
     "logSingularLinearSystems",
     "logNonlinearSystems",
     "logDynamicStateSelection",
     "logStatusWarning",
+    "logStatusDiscard",
     "logStatusError",
+    "logStatusFatal",
+    "logStatusPending",
     "logAll",
 ];
 

@@ -376,7 +376,8 @@ fn dask_check(py: &Path, fmu: &Path, out_dir: &Path) -> Result<String, String> {
     )?;
     let t = text(&o);
     if o.status.success() {
-        Ok(t.lines().last().unwrap_or("").trim().to_string())
+        let lines: Vec<&str> = t.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+        Ok(lines.join("; "))
     } else {
         Err(format!("native and Dask runs differ:\n{t}"))
     }
