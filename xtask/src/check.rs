@@ -46,10 +46,12 @@ pub fn test() -> Result<(), String> {
         ]),
     )?;
     let fmu = package::fmu()?;
+    // Release profile: the FMU package was just built with it, so the tests reuse every
+    // compiled dependency instead of building the tree a second time.
     run(
-        "cargo test --workspace",
+        "cargo test --workspace --release",
         cargo()
-            .args(["test", "--workspace"])
+            .args(["test", "--workspace", "--release"])
             .env("INSCOAST_FMU", &fmu),
     )?;
     external(&fmu)
