@@ -77,7 +77,8 @@ fn monte_carlo_variance_matches_the_closed_forms_per_source_and_axis() {
     all.assert_passed();
 }
 
-/// Tilt and gyro sources: vertical ≥ 100× below horizontal at 5, 10, 20 s; α =
+/// Tilt and gyro sources: vertical ≥ 100× below horizontal at 5, 10, 15 s (20 s reported:
+/// see `checks::vertical_below_horizontal`); α =
 /// ALPHA_VERTICAL / 15 per comparison, the fresh-seed failure probability estimated and
 /// checked against it (see `checks::vertical_below_horizontal`).
 #[test]
