@@ -461,11 +461,11 @@ impl Scales {
 
     /// The same expression, in the same order, as [`crate::run::NavErrors::between`].
     #[inline]
-    fn error(&self, ins: &NavState) -> [f64; 3] {
+    fn error_at(&self, lat_rad: f64, lon_rad: f64, height_m: f64) -> [f64; 3] {
         [
-            (ins.lat_rad - self.lat) * self.rn_h,
-            (ins.lon_rad - self.lon) * self.re_h * self.cos_lat,
-            -(ins.height_m - self.h),
+            (lat_rad - self.lat) * self.rn_h,
+            (lon_rad - self.lon) * self.re_h * self.cos_lat,
+            -(height_m - self.h),
         ]
     }
 }
@@ -476,11 +476,16 @@ impl Gauge {
         Self { fixed }
     }
 
-    #[inline]
+    #[cfg(test)]
     fn error(&self, truth: &NavState, ins: &NavState) -> [f64; 3] {
+        self.error_at(truth, ins.lat_rad, ins.lon_rad, ins.height_m)
+    }
+
+    #[inline]
+    fn error_at(&self, truth: &NavState, lat_rad: f64, lon_rad: f64, height_m: f64) -> [f64; 3] {
         match &self.fixed {
-            Some(s) => s.error(ins),
-            None => Scales::of(truth).error(ins),
+            Some(s) => s.error_at(lat_rad, lon_rad, height_m),
+            None => Scales::of(truth).error_at(lat_rad, lon_rad, height_m),
         }
     }
 }
@@ -587,8 +592,9 @@ impl Plan<'_> {
                     batch.step();
                     k += 1;
                     let truth = batch.truth().state();
+                    let [lat, lon, h] = batch.positions();
                     for (i, lane) in lanes.iter_mut().enumerate() {
-                        let e = gauge.error(truth, &batch.ins_position(i));
+                        let e = gauge.error_at(truth, lat[i], lon[i], h[i]);
                         lane.e = e;
                         let r = lane.run;
                         let crossings = &mut st.crossings;

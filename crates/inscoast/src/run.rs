@@ -305,20 +305,16 @@ impl RunBatch {
         )
     }
 
-    /// Latitude, longitude and height of lane `i` (other fields zero): all a position error
-    /// needs, without building the full state.
+    /// Latitude (rad), longitude (rad) and height (m) of every lane: all a position error
+    /// needs, without building full states.
     #[inline]
-    pub fn ins_position(&self, i: usize) -> NavState {
-        use simba::simd::SimdValue;
+    pub fn positions(&self) -> [[f64; BATCH_LANES]; 3] {
         let s = &self.ins;
-        NavState {
-            lat_rad: s.lat_rad.extract(i),
-            lon_rad: s.lon_rad.extract(i),
-            height_m: s.height_m.extract(i),
-            vel_ned_mps: Vector3::zeros(),
-            q_nb: nalgebra::UnitQuaternion::identity(),
-            lat_trig: Default::default(),
-        }
+        [
+            s.lat_rad.0.to_array(),
+            s.lon_rad.0.to_array(),
+            s.height_m.0.to_array(),
+        ]
     }
 
     pub fn truth(&self) -> &Truth {
