@@ -476,7 +476,7 @@ impl Gauge {
         Self { fixed }
     }
 
-    #[cfg(test)]
+    #[inline]
     fn error(&self, truth: &NavState, ins: &NavState) -> [f64; 3] {
         self.error_at(truth, ins.lat_rad, ins.lon_rad, ins.height_m)
     }
