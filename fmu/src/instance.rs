@@ -591,18 +591,17 @@ impl Instance {
                     out.len()
                 ));
             }
-            // Outputs are computed at most once per call (and once per step).
-            let mut outputs = None;
             for (&vr, dest) in vrs.iter().zip(out.iter_mut()) {
                 let Row { var, slot } = lookup(kind, vr).ok_or_else(|| no_variable(kind, vr))?;
                 let value = match var.causality {
                     Causality::Parameter => s.core.params.get(var.name),
                     Causality::Input => s.core.inputs.get(var.name),
                     Causality::Output => {
-                        if outputs.is_none() {
-                            outputs = Some(*s.outputs()?);
+                        // Computed once per step, on the first read.
+                        if s.core.outputs.is_none() {
+                            s.outputs()?;
                         }
-                        outputs.map(|o| o[slot])
+                        s.core.outputs.as_ref().map(|o| o[slot])
                     }
                 };
                 *dest =
