@@ -353,7 +353,19 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: Fmi2Component) {
         return;
     }
     let _ = catch_unwind(AssertUnwindSafe(|| {
-        // SAFETY: the caller's contract: ours, and never used again.
+        // SAFETY: the caller's contract: ours and live.
+        let comp = unsafe { &*(c as *const Component) };
+        if comp.busy.swap(true, Ordering::Acquire) {
+            // Freeing under a running call would pull the instance from under it: leak
+            // it instead, and say so.
+            comp.logger.log(
+                Status::Error,
+                "logStatusError",
+                "fmi2FreeInstance: refused: another call on this instance is still running; the instance is not freed",
+            );
+            return;
+        }
+        // SAFETY: ours, not in use (the busy flag is held), and never used again.
         drop(unsafe { Box::from_raw(c as *mut Component) });
     }));
 }
