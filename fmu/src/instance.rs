@@ -124,6 +124,8 @@ impl Core {
 #[derive(Clone, Copy)]
 struct Row {
     var: &'static Variable,
+    /// `var.causality`, kept here so the per-value dispatch needs no second load.
+    causality: Causality,
     slot: usize,
 }
 
@@ -144,7 +146,11 @@ fn lookup(kind: Kind, vr: u32) -> Option<Row> {
             if table.len() <= at {
                 table.resize(at + 1, None);
             }
-            table[at] = Some(Row { var, slot });
+            table[at] = Some(Row {
+                var,
+                causality: var.causality,
+                slot,
+            });
         }
         index
     });
@@ -591,8 +597,31 @@ impl Instance {
                     out.len()
                 ));
             }
-            for (&vr, dest) in vrs.iter().zip(out.iter_mut()) {
-                let Row { var, slot } = lookup(kind, vr).ok_or_else(|| no_variable(kind, vr))?;
+            // The per-step read, only outputs asked for: compute them once, then copy.
+            let first_is_output = vrs
+                .first()
+                .and_then(|&vr| lookup(kind, vr))
+                .is_some_and(|r| r.causality == Causality::Output);
+            if first_is_output && s.core.outputs.is_none() {
+                s.outputs()?;
+            }
+            let mut done = 0;
+            if let Some(outputs) = s.core.outputs.as_ref() {
+                for (&vr, dest) in vrs.iter().zip(out.iter_mut()) {
+                    match lookup(kind, vr) {
+                        Some(Row {
+                            causality: Causality::Output,
+                            slot,
+                            ..
+                        }) => *dest = convert(outputs[slot]),
+                        _ => break,
+                    }
+                    done += 1;
+                }
+            }
+            for (&vr, dest) in vrs.iter().zip(out.iter_mut()).skip(done) {
+                let Row { var, slot, .. } =
+                    lookup(kind, vr).ok_or_else(|| no_variable(kind, vr))?;
                 let value = match var.causality {
                     Causality::Parameter => s.core.params.get(var.name),
                     Causality::Input => s.core.inputs.get(var.name),
@@ -894,6 +923,37 @@ mod tests {
         );
         assert_eq!(i.reset(), Status::Ok);
         assert_eq!(i.state(), State::Instantiated);
+    }
+
+    #[test]
+    fn mixed_reads_of_outputs_parameters_and_inputs_agree_with_single_reads() {
+        let (mut i, _) = new();
+        i.setup_experiment(0.0, None);
+        i.enter_initialization_mode();
+        i.exit_initialization_mode();
+        i.do_step(0.0, 0.5);
+        let names = [
+            "pos_err_h_m",
+            "latitude_deg",
+            "pos_err_n_m",
+            "truth_fz_mps2",
+            "hal_m",
+        ];
+        let vrs: Vec<u32> = names.iter().map(|n| vr(n)).collect();
+        // Outputs first (the fast path, then the general one) and a parameter first.
+        for order in [vrs.clone(), vrs.iter().rev().copied().collect()] {
+            let mut all = vec![0.0; order.len()];
+            assert_eq!(i.get_real(&order, &mut all), Status::Ok);
+            for (v, x) in order.iter().zip(&all) {
+                let mut one = [0.0];
+                assert_eq!(i.get_real(&[*v], &mut one), Status::Ok);
+                assert_eq!(one[0].to_bits(), x.to_bits(), "vr {v}");
+            }
+            i.do_step(i.time_s(), 0.5);
+        }
+        let mut x = [0.0];
+        i.get_real(&[vr("latitude_deg")], &mut x);
+        assert_eq!(x[0], Parameters::default().latitude_deg);
     }
 
     #[test]
