@@ -235,25 +235,7 @@ fn external(fmu: &Path) -> Result<(), String> {
             .as_ref()
             .map_err(|e| format!("Rust import run: {e}"))?;
         let csv = out_dir.join("fmpy_0037.csv");
-        let o = capture(
-            Command::new(&py)
-                .arg(root().join("xtask").join("masters.py"))
-                .args(["fmpy"])
-                .arg(fmu)
-                .arg(&csv)
-                .args([
-                    "--seed",
-                    &SEED.to_string(),
-                    "--step",
-                    "0.037",
-                    "--stop",
-                    "18.5",
-                ])
-                .args(["--every", "100"]),
-        )?;
-        if !o.status.success() {
-            return Err(format!("masters.py fmpy failed:\n{}", text(&o)));
-        }
+        masters_py(&py, "fmpy", fmu, &csv, "0.037", "18.5", "100")?;
         compare(&csv, reference, 0.1)
     });
 
@@ -262,25 +244,7 @@ fn external(fmu: &Path) -> Result<(), String> {
             .as_ref()
             .map_err(|e| format!("Rust import run: {e}"))?;
         let csv = out_dir.join("libcosim.csv");
-        let o = capture(
-            Command::new(&py)
-                .arg(root().join("xtask").join("masters.py"))
-                .args(["libcosim"])
-                .arg(fmu)
-                .arg(&csv)
-                .args([
-                    "--seed",
-                    &SEED.to_string(),
-                    "--step",
-                    "0.01",
-                    "--stop",
-                    "20",
-                ])
-                .args(["--every", "10"]),
-        )?;
-        if !o.status.success() {
-            return Err(format!("masters.py libcosim failed:\n{}", text(&o)));
-        }
+        masters_py(&py, "libcosim", fmu, &csv, "0.01", "20", "10")?;
         compare(&csv, reference, 0.1)
     });
 
@@ -328,6 +292,33 @@ const DASK_RUNS: &str = "50";
 /// The distributed path, proven: the same 50 runs by the native CLI (`inscoast campaign
 /// --dump-final`) and by `examples/dask_campaign.py` (fmpy on 2 Dask workers), compared run
 /// by run by `examples/check_final_errors.py` to 1e-12 m.
+/// Runs `xtask/masters.py MASTER` on `fmu` with the test seed, stepping `step` s up to
+/// `stop` s and writing every `every`-th IMU-grid point to `csv`.
+fn masters_py(
+    py: &Path,
+    master: &str,
+    fmu: &Path,
+    csv: &Path,
+    step: &str,
+    stop: &str,
+    every: &str,
+) -> Result<(), String> {
+    let o = capture(
+        Command::new(py)
+            .arg(root().join("xtask").join("masters.py"))
+            .arg(master)
+            .arg(fmu)
+            .arg(csv)
+            .args(["--seed", &SEED.to_string(), "--step", step, "--stop", stop])
+            .args(["--every", every]),
+    )?;
+    if o.status.success() {
+        Ok(())
+    } else {
+        Err(format!("masters.py {master} failed:\n{}", text(&o)))
+    }
+}
+
 fn dask_check(py: &Path, fmu: &Path, out_dir: &Path) -> Result<String, String> {
     let examples = root().join("examples");
     let checker = examples.join("check_final_errors.py");
