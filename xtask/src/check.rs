@@ -175,7 +175,7 @@ fn external(fmu: &Path) -> Result<(), String> {
         Ok(b) => b,
         Err(e) => {
             println!("FAIL venv: {e}");
-            println!("\nexternal FMI checks: 0 passed, 1 failed");
+            println!("\nexternal FMI checks (fmpy, fmutool, libcosimpy, Dask):\nmasters: 0 passed, 1 failed");
             return Err("the Python venv for the external masters could not be made".into());
         }
     };
@@ -272,7 +272,7 @@ fn external(fmu: &Path) -> Result<(), String> {
     }
 
     println!(
-        "\nexternal FMI checks: {} passed, {} failed",
+        "\nexternal FMI checks (fmpy, fmutool, libcosimpy, Dask):\nmasters: {} passed, {} failed",
         tally.passed,
         tally.failed.len()
     );
