@@ -175,7 +175,9 @@ fn external(fmu: &Path) -> Result<(), String> {
         Ok(b) => b,
         Err(e) => {
             println!("FAIL venv: {e}");
-            println!("\nexternal FMI checks (fmpy, fmutool, libcosimpy, Dask):\nmasters: 0 passed, 1 failed");
+            println!(
+                "\nexternal FMI checks (fmpy, fmutool, libcosimpy, Dask):\nmasters: 0 passed, 1 failed"
+            );
             return Err("the Python venv for the external masters could not be made".into());
         }
     };
