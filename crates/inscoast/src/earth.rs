@@ -97,24 +97,6 @@ pub fn earth_rate_ned_rps(sin_lat: f64, cos_lat: f64) -> Vector3<f64> {
     Vector3::new(OMEGA_IE_RPS * cos_lat, 0.0, -OMEGA_IE_RPS * sin_lat)
 }
 
-/// Transport rate ω_en in NED (rad/s) for velocity `v_ned_mps`.
-#[inline]
-pub fn transport_rate_ned_rps(
-    v_ned_mps: &Vector3<f64>,
-    tan_lat: f64,
-    r_n_m: f64,
-    r_e_m: f64,
-    height_m: f64,
-) -> Vector3<f64> {
-    let re = r_e_m + height_m;
-    let rn = r_n_m + height_m;
-    Vector3::new(
-        v_ned_mps.y / re,
-        -v_ned_mps.x / rn,
-        -v_ned_mps.y * tan_lat / re,
-    )
-}
-
 /// A scalar or SIMD lane type the mechanization runs on: `f64` for one run, a SIMD vector
 /// of f64 for several runs at once. Every operation used is IEEE-exact lane by lane, so a
 /// SIMD lane produces the same bits as the scalar code.
