@@ -28,7 +28,7 @@
 //! With no tilt the seam is one never-taken branch per call and the draws are the plain
 //! streams' bits.
 
-use crate::simd::{LaneArray, Lanes};
+use crate::simd::{LaneArray, Lanes, VerifiedPath};
 use crate::source::{N_SOURCES, Source};
 use nalgebra::Vector3;
 use rand::{Rng, RngCore};
@@ -124,28 +124,45 @@ fn ziggurat_x() -> &'static [f64; 257] {
 
 /// `N` standard normal draws, lane `l` from the stream whose counter is `counters[l]`; the
 /// counters advance. Lane `l` is exactly `rand_distr::StandardNormal` sampled from a
-/// SplitMix64 with that counter, whatever `N` is and whichever lanes reject.
+/// SplitMix64 with that counter, whatever `N` is and whichever lanes reject. Inside
+/// [`crate::simd::dispatch`] the first attempt takes the path's vector instructions.
 ///
 /// This is the seam: every standard normal the model uses is made here (see the module
 /// header).
 #[inline(always)]
-pub fn standard_normals<const N: usize>(_source: Source, counters: &mut [u64; N]) -> [f64; N] {
-    let x_tab = ziggurat_x();
+pub fn standard_normals<const N: usize>(source: Source, counters: &mut [u64; N]) -> [f64; N] {
+    standard_normals_on(VerifiedPath::current(), ziggurat_x(), source, counters)
+}
+
+/// [`standard_normals`] with the path and the table looked up once by the caller.
+#[inline(always)]
+fn standard_normals_on<const N: usize>(
+    path: VerifiedPath,
+    x_tab: &[f64; 257],
+    _source: Source,
+    counters: &mut [u64; N],
+) -> [f64; N] {
     let mut z = [0.0; N];
-    let mut reject = [false; N];
-    for l in 0..N {
-        counters[l] = counters[l].wrapping_add(GAMMA);
-        let bits = mix64(counters[l]);
-        let i = (bits & 0xff) as usize;
-        // A float in [2, 4) from the top 52 bits, minus 3: uniform on [−1, 1).
-        let u = f64::from_bits((bits >> 12) | (1024 << 52)) - 3.0;
-        let x = u * x_tab[i];
-        z[l] = x;
-        reject[l] = x.abs() >= x_tab[i + 1];
-    }
-    if reject.iter().any(|&r| r) {
+    let reject = match crate::simd::ziggurat_first(path, counters, x_tab, &mut z) {
+        Some(r) => r,
+        None => {
+            let mut reject = 0u32;
+            for l in 0..N {
+                counters[l] = counters[l].wrapping_add(GAMMA);
+                let bits = mix64(counters[l]);
+                let i = (bits & 0xff) as usize;
+                // A float in [2, 4) from the top 52 bits, minus 3: uniform on [−1, 1).
+                let u = f64::from_bits((bits >> 12) | (1024 << 52)) - 3.0;
+                let x = u * x_tab[i];
+                z[l] = x;
+                reject |= ((x.abs() >= x_tab[i + 1]) as u32) << l;
+            }
+            reject
+        }
+    };
+    if reject != 0 {
         for l in 0..N {
-            if reject[l] {
+            if reject >> l & 1 != 0 {
                 let mut r = SplitMix64::from_key(counters[l].wrapping_sub(GAMMA));
                 z[l] = r.sample(StandardNormal);
                 counters[l] = r.x;
@@ -223,7 +240,12 @@ impl Streams {
     #[inline(always)]
     pub fn normal(&mut self, source: Source) -> f64 {
         let x = &mut self.rngs[source.index()].x;
-        let z = standard_normals(source, std::array::from_mut(x))[0];
+        let z = standard_normals_on(
+            VerifiedPath::BASELINE,
+            ziggurat_x(),
+            source,
+            std::array::from_mut(x),
+        )[0];
         match &mut self.tilt.0 {
             None => z,
             Some(t) => t.draw(source, z),
@@ -278,13 +300,25 @@ where
 
 /// The streams of `N` runs, source by source, laid out so that one source's `N` counters
 /// sit together and advance in the lanes of one vector.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone)]
 pub struct LaneStreams<const N: usize> {
     counters: [[u64; N]; N_SOURCES],
     /// Each lane's run's tilt, if any run had one (see the module header).
     tilts: [TiltSlot; N],
     tilted: bool,
+    /// The path the batch was built on and the ziggurat table, looked up once.
+    path: VerifiedPath,
+    x_tab: &'static [f64; 257],
 }
+
+/// Streams are equal when their counters are (tilts and the path do not change the draws).
+impl<const N: usize> PartialEq for LaneStreams<N> {
+    fn eq(&self, o: &Self) -> bool {
+        self.counters == o.counters
+    }
+}
+
+impl<const N: usize> Eq for LaneStreams<N> {}
 
 impl<const N: usize> LaneStreams<N> {
     /// Lane `l` continues `streams[l]`.
@@ -297,13 +331,20 @@ impl<const N: usize> LaneStreams<N> {
             }),
             tilted: tilts.iter().any(|t| t.0.is_some()),
             tilts,
+            path: VerifiedPath::current(),
+            x_tab: ziggurat_x(),
         }
     }
 
     /// One standard normal draw per lane from `source`'s streams, through each lane's tilt.
     #[inline(always)]
     pub fn normals(&mut self, source: Source) -> [f64; N] {
-        let mut z = standard_normals(source, &mut self.counters[source.index()]);
+        let mut z = standard_normals_on(
+            self.path,
+            self.x_tab,
+            source,
+            &mut self.counters[source.index()],
+        );
         if self.tilted {
             for (zl, t) in z.iter_mut().zip(&mut self.tilts) {
                 if let Some(t) = &mut t.0 {
@@ -403,5 +444,23 @@ mod tests {
         check::<1>(200_000);
         check::<4>(100_000);
         check::<8>(50_000);
+        // And with each path's vector instructions (the lane count the path uses).
+        struct Check;
+        impl crate::simd::Kernel for Check {
+            type Output = ();
+            fn run<const N: usize>(self)
+            where
+                Lanes<N>: LaneArray<N>,
+            {
+                check::<N>(50_000);
+                check::<4>(50_000);
+                check::<8>(50_000);
+            }
+        }
+        for p in crate::simd::SimdPath::ALL {
+            if p.is_available() {
+                crate::simd::dispatch(p, Check);
+            }
+        }
     }
 }

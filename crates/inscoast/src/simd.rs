@@ -27,6 +27,7 @@
 use crate::earth::Lane;
 use model_description::ValueError;
 use simba::simd::AutoSimd;
+use std::cell::Cell;
 use std::sync::OnceLock;
 
 /// The lane type of a batch of `N` runs: an array the compiler keeps in vector registers.
@@ -160,23 +161,168 @@ pub trait Kernel {
         Lanes<N>: LaneArray<N>;
 }
 
+/// A path this CPU is known to have: made only by [`dispatch`] (after
+/// [`SimdPath::is_available`]), so code holding one may use the path's instructions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct VerifiedPath(SimdPath);
+
+impl VerifiedPath {
+    /// The baseline, which every x86-64 CPU has.
+    pub const BASELINE: VerifiedPath = VerifiedPath(SimdPath::Sse2);
+
+    /// The path of the innermost [`dispatch`] running on this thread (the baseline outside
+    /// any). Batches record it when they are built, so that their hand-vectorised parts
+    /// (the ziggurat's first attempt) use the instructions of the path they run on.
+    pub fn current() -> VerifiedPath {
+        ACTIVE.with(|a| a.get())
+    }
+
+    pub fn path(self) -> SimdPath {
+        self.0
+    }
+}
+
+thread_local! {
+    static ACTIVE: Cell<VerifiedPath> = const { Cell::new(VerifiedPath::BASELINE) };
+}
+
+/// Restores the thread's previous [`VerifiedPath::current`] when a dispatch ends (or unwinds).
+struct ActiveGuard(VerifiedPath);
+
+impl ActiveGuard {
+    fn set(p: VerifiedPath) -> Self {
+        ActiveGuard(ACTIVE.with(|a| a.replace(p)))
+    }
+}
+
+impl Drop for ActiveGuard {
+    fn drop(&mut self) {
+        ACTIVE.with(|a| a.set(self.0));
+    }
+}
+
 /// Runs `k` on `path` (which must be available: see [`SimdPath::is_available`]; an
 /// unavailable path falls back to the baseline rather than fault).
 pub fn dispatch<K: Kernel>(path: SimdPath, k: K) -> K::Output {
     #[cfg(target_arch = "x86_64")]
     {
         if path.is_available() {
+            let _active = ActiveGuard::set(VerifiedPath(path));
             match path {
                 // SAFETY: the CPU has the features these functions are compiled for
                 // (checked just above by `is_available`).
                 SimdPath::Avx512 => return unsafe { run_avx512(k) },
                 SimdPath::Avx2 => return unsafe { run_avx2(k) },
-                SimdPath::Sse2 => {}
+                SimdPath::Sse2 => return k.run::<4>(),
             }
         }
     }
     let _ = path;
+    let _active = ActiveGuard::set(VerifiedPath::BASELINE);
     k.run::<4>()
+}
+
+/// SplitMix64's increment and finaliser multipliers (see [`crate::rng`]).
+const GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
+const MIX1: u64 = 0xBF58_476D_1CE4_E5B9;
+const MIX2: u64 = 0x94D0_49BB_1331_11EB;
+
+/// The ziggurat's first attempt in all lanes at once with the path's integer multiplies and
+/// gathers, where the path has them for `N` lanes (`None` otherwise: the caller runs its
+/// lane loop). Lane `l`: advance `counters[l]` by γ, mix it into 64 bits b, layer
+/// i = b & 255, uniform u = float(2 + (b >> 12)·2⁻⁵¹) − 3, candidate `z[l]` = u·x_i, and bit
+/// `l` of the result set where |z| ≥ x_{i+1} (the lane must be drawn again). Integer ops
+/// and one IEEE multiply, subtract and compare per lane: the same bits as the lane loop in
+/// [`crate::rng::standard_normals`].
+#[inline(always)]
+pub fn ziggurat_first<const N: usize>(
+    path: VerifiedPath,
+    counters: &mut [u64; N],
+    tab: &[f64; 257],
+    z: &mut [f64; N],
+) -> Option<u32> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if N == 8 && path.0 == SimdPath::Avx512 {
+            let c: &mut [u64; 8] = counters.as_mut_slice().try_into().ok()?;
+            let z: &mut [f64; 8] = z.as_mut_slice().try_into().ok()?;
+            // SAFETY: a `VerifiedPath` of Avx512 exists only where the CPU has it.
+            return Some(unsafe { first_attempt_x8(c, tab, z) });
+        }
+        if N == 4 && path.0 == SimdPath::Avx2 {
+            let c: &mut [u64; 4] = counters.as_mut_slice().try_into().ok()?;
+            let z: &mut [f64; 4] = z.as_mut_slice().try_into().ok()?;
+            // SAFETY: a `VerifiedPath` of Avx2 exists only where the CPU has it.
+            return Some(unsafe { first_attempt_x4(c, tab, z) });
+        }
+    }
+    let _ = (path, counters, tab, z);
+    None
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq")]
+#[inline]
+fn first_attempt_x8(counters: &mut [u64; 8], tab: &[f64; 257], z: &mut [f64; 8]) -> u32 {
+    use std::arch::x86_64::*;
+    let k = |x: u64| _mm512_set1_epi64(x as i64);
+    // SAFETY: 8 u64 in, 8 u64 out.
+    let c = unsafe { _mm512_loadu_si512(counters.as_ptr().cast()) };
+    let c = _mm512_add_epi64(c, k(GAMMA));
+    unsafe { _mm512_storeu_si512(counters.as_mut_ptr().cast(), c) };
+    let mut b = _mm512_xor_si512(c, _mm512_srli_epi64::<30>(c));
+    b = _mm512_mullo_epi64(b, k(MIX1));
+    b = _mm512_xor_si512(b, _mm512_srli_epi64::<27>(b));
+    b = _mm512_mullo_epi64(b, k(MIX2));
+    b = _mm512_xor_si512(b, _mm512_srli_epi64::<31>(b));
+    let i = _mm512_and_si512(b, k(0xff));
+    // SAFETY: i ≤ 255, so i and i + 1 index the 257-entry table.
+    let lo = unsafe { _mm512_i64gather_pd::<8>(i, tab.as_ptr()) };
+    let hi = unsafe { _mm512_i64gather_pd::<8>(_mm512_add_epi64(i, k(1)), tab.as_ptr()) };
+    let u = _mm512_sub_pd(
+        _mm512_castsi512_pd(_mm512_or_si512(_mm512_srli_epi64::<12>(b), k(1024 << 52))),
+        _mm512_set1_pd(3.0),
+    );
+    let x = _mm512_mul_pd(u, lo);
+    unsafe { _mm512_storeu_pd(z.as_mut_ptr(), x) };
+    _mm512_cmp_pd_mask::<_CMP_GE_OQ>(_mm512_abs_pd(x), hi) as u32
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn first_attempt_x4(counters: &mut [u64; 4], tab: &[f64; 257], z: &mut [f64; 4]) -> u32 {
+    use std::arch::x86_64::*;
+    let k = |x: u64| _mm256_set1_epi64x(x as i64);
+    // a·m mod 2⁶⁴ from 32×32→64 products: lo·lo + ((hi·lo + lo·hi) << 32).
+    let mul = |a: __m256i, m: u64| {
+        let (m_lo, m_hi) = (k(m), k(m >> 32));
+        let ll = _mm256_mul_epu32(a, m_lo);
+        let hl = _mm256_mul_epu32(_mm256_srli_epi64::<32>(a), m_lo);
+        let lh = _mm256_mul_epu32(a, m_hi);
+        _mm256_add_epi64(ll, _mm256_slli_epi64::<32>(_mm256_add_epi64(hl, lh)))
+    };
+    // SAFETY: 4 u64 in, 4 u64 out.
+    let c = unsafe { _mm256_loadu_si256(counters.as_ptr().cast()) };
+    let c = _mm256_add_epi64(c, k(GAMMA));
+    unsafe { _mm256_storeu_si256(counters.as_mut_ptr().cast(), c) };
+    let mut b = _mm256_xor_si256(c, _mm256_srli_epi64::<30>(c));
+    b = mul(b, MIX1);
+    b = _mm256_xor_si256(b, _mm256_srli_epi64::<27>(b));
+    b = mul(b, MIX2);
+    b = _mm256_xor_si256(b, _mm256_srli_epi64::<31>(b));
+    let i = _mm256_and_si256(b, k(0xff));
+    // SAFETY: i ≤ 255, so i and i + 1 index the 257-entry table.
+    let lo = unsafe { _mm256_i64gather_pd::<8>(tab.as_ptr(), i) };
+    let hi = unsafe { _mm256_i64gather_pd::<8>(tab.as_ptr(), _mm256_add_epi64(i, k(1))) };
+    let u = _mm256_sub_pd(
+        _mm256_castsi256_pd(_mm256_or_si256(_mm256_srli_epi64::<12>(b), k(1024 << 52))),
+        _mm256_set1_pd(3.0),
+    );
+    let x = _mm256_mul_pd(u, lo);
+    unsafe { _mm256_storeu_pd(z.as_mut_ptr(), x) };
+    let abs = _mm256_andnot_pd(_mm256_set1_pd(-0.0), x);
+    _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(abs, hi)) as u32
 }
 
 #[cfg(target_arch = "x86_64")]
