@@ -19,13 +19,14 @@ pub fn exp_rotation(phi_rad: &Vector3<f64>) -> UnitQuaternion<f64> {
 fn exp_series<T: Lane>(t2: T) -> (T, T) {
     let c = |x: f64| T::splat(x);
     // x = θ²/4; cos(θ/2) and sin(θ/2)/θ as series in x.
+    // Multiplications by the rounded reciprocals rather than divisions: a division costs
+    // eight to sixteen multiplies' worth of throughput, and the series' terms lie far below
+    // the result's last bit after the first two.
     let x = c(0.25) * t2;
-    let w = c(1.0)
-        - x / c(2.0) * (c(1.0) - x / c(12.0) * (c(1.0) - x / c(30.0) * (c(1.0) - x / c(56.0))));
-    let s = c(0.5)
-        * (c(1.0)
-            - x / c(6.0)
-                * (c(1.0) - x / c(20.0) * (c(1.0) - x / c(42.0) * (c(1.0) - x / c(72.0)))));
+    let k = |n: f64| x * c(1.0 / n);
+    let w = c(1.0) - k(2.0) * (c(1.0) - k(12.0) * (c(1.0) - k(30.0) * (c(1.0) - k(56.0))));
+    let s =
+        c(0.5) * (c(1.0) - k(6.0) * (c(1.0) - k(20.0) * (c(1.0) - k(42.0) * (c(1.0) - k(72.0)))));
     (w, s)
 }
 

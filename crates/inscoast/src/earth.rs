@@ -148,7 +148,7 @@ impl<T: Lane> Local<T> {
                 c(-8.08e-9) * h * c(2.0) * sin_lat * cos_lat,
                 c(0.0),
                 g0 * (c(1.0) - c(2.0 / A_M) * (c(1.0 + F + M_RATIO) - c(2.0 * F) * s2) * h
-                    + c(3.0) * h * h / c(A_M * A_M)),
+                    + c(3.0) * h * h * c(1.0 / (A_M * A_M))),
             )
         } else {
             Vector3::new(c(0.0), c(0.0), g0)

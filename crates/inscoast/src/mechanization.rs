@@ -86,14 +86,16 @@ impl NavState {
 }
 
 /// sin and cos of a small angle `d` (rad): series where every lane has |d| < 1e-4 (exact to
-/// rounding there), else each lane by the scalar rule.
+/// rounding there), else each lane by the scalar rule. The step multiplies by reciprocals
+/// of constants (and of `dt_s`) instead of dividing: divisions are the slowest operation a
+/// step has.
 #[inline(always)]
 fn small_sin_cos<T: Lane>(d: T) -> (T, T) {
     let series = |d: T| {
         let d2 = d * d;
         (
-            d * (T::splat(1.0) - d2 / T::splat(6.0)),
-            T::splat(1.0) - T::splat(0.5) * d2 * (T::splat(1.0) - d2 / T::splat(12.0)),
+            d * (T::splat(1.0) - d2 * T::splat(1.0 / 6.0)),
+            T::splat(1.0) - T::splat(0.5) * d2 * (T::splat(1.0) - d2 * T::splat(1.0 / 12.0)),
         )
     };
     if d.simd_abs().simd_lt(T::splat(1e-4)).all() {
@@ -327,7 +329,7 @@ fn step_with<T: Lane>(
     // (the rotation-compensation term of sculling algorithms).
     let theta = (w_b - rotate_inverse(&st.q_nb, &w_in)) * c(dt_s);
     let tf = theta.cross(f_b);
-    let f_body_mean = f_b + tf * c(0.5) + theta.cross(&tf) / c(6.0);
+    let f_body_mean = f_b + tf * c(0.5) + theta.cross(&tf) * c(1.0 / 6.0);
     let f_mean = resolve(&st.q_nb, &f_body_mean);
     let v1_pred = v0 + (f_mean + g - (coriolis + w_en_mid).cross(&v_mid)) * c(dt_s);
     // The Euler half step overshoots a turning velocity by (ω dt)²/8 and the chord mean
@@ -338,7 +340,7 @@ fn step_with<T: Lane>(
 
     // Position: trapezoid plus its end-point correction −dt²(a₁ − a₀)/12, with
     // a₁ − a₀ ≈ 2(ā − a₀): fourth-order for a velocity that turns at a constant rate.
-    let a_mean = (v1 - v0) / c(dt_s);
+    let a_mean = (v1 - v0) * c(1.0 / dt_s);
     let v_avg = (v0 + v1) * c(0.5) - (a_mean - a0) * c(dt_s / 6.0);
     let (dlat, dlon, dh) = mid.position_rates(&v_avg);
     let (s1, c1) = add_angle(s_mid, c_mid, c(dt_s) * dlat - d);
