@@ -532,6 +532,8 @@ struct Limits {
     /// (limit, limit², index into the crossing list), ascending.
     sorted: Vec<(f64, f64, usize)>,
     next: usize,
+    /// l²·(1 − 10⁻¹²) of the next limit (∞ when all are crossed): the per-sample test.
+    next_l2: f64,
 }
 
 impl Limits {
@@ -542,7 +544,20 @@ impl Limits {
             .map(|(i, &l)| (l, l * l, i + offset))
             .collect();
         sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
-        Self { sorted, next: 0 }
+        let mut l = Self {
+            sorted,
+            next: 0,
+            next_l2: f64::INFINITY,
+        };
+        l.set_next_l2();
+        l
+    }
+
+    fn set_next_l2(&mut self) {
+        self.next_l2 = self
+            .sorted
+            .get(self.next)
+            .map_or(f64::INFINITY, |&(_, l2, _)| l2 * (1.0 - 1e-12));
     }
 
     /// Records in `hits` every limit newly exceeded by a magnitude whose square is `m2` and
@@ -550,6 +565,9 @@ impl Limits {
     /// `magnitude > limit` as the FMU's latches test it).
     #[inline]
     fn check(&mut self, m2: f64, exact: impl Fn() -> f64, mut hit: impl FnMut(usize)) {
+        if m2 < self.next_l2 {
+            return;
+        }
         while let Some(&(l, l2, idx)) = self.sorted.get(self.next) {
             if m2 < l2 * (1.0 - 1e-12) || exact() <= l {
                 break;
@@ -557,6 +575,7 @@ impl Limits {
             hit(idx);
             self.next += 1;
         }
+        self.set_next_l2();
     }
 }
 
