@@ -146,7 +146,7 @@ fn standard_normals_on<const N: usize>(
     let reject = match crate::simd::ziggurat_first(path, counters, x_tab, &mut z) {
         Some(r) => r,
         None => {
-            let mut reject = 0u32;
+            let mut reject = [false; N];
             for l in 0..N {
                 counters[l] = counters[l].wrapping_add(GAMMA);
                 let bits = mix64(counters[l]);
@@ -155,9 +155,12 @@ fn standard_normals_on<const N: usize>(
                 let u = f64::from_bits((bits >> 12) | (1024 << 52)) - 3.0;
                 let x = u * x_tab[i];
                 z[l] = x;
-                reject |= ((x.abs() >= x_tab[i + 1]) as u32) << l;
+                reject[l] = x.abs() >= x_tab[i + 1];
             }
-            reject
+            if !reject.iter().any(|&r| r) {
+                return z;
+            }
+            (0..N).fold(0, |m, l| m | (reject[l] as u32) << l)
         }
     };
     if reject != 0 {
