@@ -17,7 +17,12 @@
 //! the same generic functions), and each of these is correctly rounded whatever the vector
 //! width. Rust never contracts a multiply and an add into an FMA (LLVM fuses only where the
 //! source asks for `mul_add`), no approximate instruction (`rcp`, `rsqrt`) is used, and
-//! transcendental functions run lane by lane through the scalar libm. Run i therefore
+//! transcendental functions run lane by lane through the scalar libm. The one hand-written
+//! kernel, the ziggurat's first attempt ([`ziggurat_first`]: SplitMix64 counters, table
+//! gathers, one multiply and a compare), uses only integer operations and those exact float
+//! operations, on AVX2 and AVX-512 for the batch's lane count; elsewhere the generic lane
+//! loop runs. A batch learns its path from the [`dispatch`] it is built in
+//! ([`VerifiedPath::current`]). Run i therefore
 //! yields the same bits alone, in four lanes or in eight, and a campaign's statistics — taken
 //! in run order — are the same on every path (a test compares them).
 //!
@@ -177,6 +182,7 @@ impl VerifiedPath {
         ACTIVE.with(|a| a.get())
     }
 
+    /// The path itself.
     pub fn path(self) -> SimdPath {
         self.0
     }
