@@ -13,6 +13,7 @@ mod integrity_cmd;
 mod integrity_figures;
 mod output;
 mod params;
+mod partial;
 mod readme;
 mod report;
 mod study;
@@ -183,6 +184,19 @@ struct CampaignArgs {
     /// Interval of the time series (s), rounded to whole IMU samples.
     #[arg(long, default_value_t = inscoast::campaign::DEFAULT_OUTPUT_INTERVAL_S, value_name = "DT", value_parser = seconds_parser, allow_negative_numbers = true)]
     output_interval_s: f64,
+    /// Run only the run indices A..B (half-open; A a multiple of 1024) and write their
+    /// partial statistics to --partial, for merging with --merge; B is the campaign's last
+    /// run index + 1 only for the last range (--runs is not used).
+    #[arg(long, value_name = "A..B", value_parser = partial::run_range_parser, requires = "partial", conflicts_with_all = ["out", "dump_final"])]
+    run_range: Option<std::ops::Range<u64>>,
+    /// The file --run-range writes its partial statistics to.
+    #[arg(long, value_name = "FILE", requires = "run_range")]
+    partial: Option<PathBuf>,
+    /// Merge the partial statistics files of `--run-range` runs into the summary.json and
+    /// timeseries.csv (with --out) that one machine running every run writes; the
+    /// configuration comes from the partials.
+    #[arg(long, value_name = "FILE", num_args = 1.., conflicts_with_all = ["run_range", "dump_final"])]
+    merge: Vec<PathBuf>,
     #[command(flatten)]
     common: Common,
 }
@@ -406,9 +420,34 @@ fn reproduce(a: ReproduceArgs) -> Result<(), String> {
 }
 
 fn campaign(a: CampaignArgs) -> Result<(), String> {
+    if !a.merge.is_empty() {
+        let c = &a.common;
+        let configured = c.seed.is_some()
+            || !c.set.is_empty()
+            || c.imu.is_some()
+            || a.only.is_some()
+            || a.off.is_some()
+            || a.runs != study::RUNS
+            || a.duration_s != study::DURATION_S
+            || a.output_interval_s != inscoast::campaign::DEFAULT_OUTPUT_INTERVAL_S;
+        return partial::merge(&a.merge, a.out.as_deref(), configured, &pool(c)?);
+    }
     let p = base_parameters(&a.common)?;
     let scenario = params::selection(a.only.as_deref(), a.off.as_deref())?;
     let mut sp = spec(a.runs, a.duration_s, a.output_interval_s);
+    if let (Some(range), Some(file)) = (&a.run_range, &a.partial) {
+        let inputs = partial::Inputs {
+            seed: a.common.seed,
+            set: a.common.set.clone(),
+            imu: a.common.imu.clone(),
+            only: a.only.clone(),
+            off: a.off.clone(),
+            duration_s: a.duration_s,
+            output_interval_s: a.output_interval_s,
+        };
+        let pool = pool(&a.common)?;
+        return partial::write(inputs, &p, scenario, &sp, range.clone(), file, &pool);
+    }
     if a.dump_final.is_some() {
         if a.runs > MAX_RECORDED_FINALS {
             return Err(format!(
@@ -426,9 +465,9 @@ fn campaign(a: CampaignArgs) -> Result<(), String> {
         .transpose()?;
     let pool = pool(&a.common)?;
     let t0 = Instant::now();
-    let mut results = run_scenarios(&p, vec![scenario], &sp, &pool)?;
+    // The series streams into the staging directory's timeseries.csv.
+    let r = partial::streamed(&p, scenario, &sp, &pool, staging.as_ref(), 10)?;
     let elapsed = t0.elapsed().as_secs_f64();
-    let r = results.remove(0);
     let summary = r.summary();
     outln!(
         "inscoast campaign: {} × {} runs × {} s, IMU {} Hz, seed {}, active sources: {}: {:.3} s on {} threads, {} SIMD path",
@@ -486,7 +525,6 @@ fn campaign(a: CampaignArgs) -> Result<(), String> {
                 pool.current_num_threads(),
             )?,
         )?;
-        st.write("timeseries.csv", results[0].csv().as_bytes())?;
         let dir = st.commit()?;
         outln!(
             "\nwrote summary.json and timeseries.csv to {}",

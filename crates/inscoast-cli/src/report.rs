@@ -194,38 +194,45 @@ impl ScenarioResult {
     /// CSV time series: per output time, horizontal and vertical (|D|) mean, RMS, 5/50/95 %
     /// percentiles and max, and the signed N/E/D mean and σ.
     pub fn csv(&self) -> String {
-        let mut s = String::from(
-            "time_s,h_mean_m,h_rms_m,h_p05_m,h_p50_m,h_p95_m,h_max_m,\
-             v_mean_m,v_rms_m,v_p05_m,v_p50_m,v_p95_m,v_max_m,\
-             n_mean_m,n_std_m,e_mean_m,e_std_m,d_mean_m,d_std_m\n",
-        );
+        let mut s = String::from(CSV_HEADER);
         for t in &self.stats.series {
-            let h = t.get(Component::Horizontal);
-            let v = t.get(Component::Vertical);
-            let mut row = vec![t.time_s, h.mean, h.rms()];
-            row.extend(BANDS.map(|p| t.horizontal_quantile_m(p)));
-            row.extend([h.max, v.mean, v.rms()]);
-            row.extend(BANDS.map(|p| t.vertical_quantile_m(p)));
-            row.push(v.max);
-            for c in [Component::North, Component::East, Component::Down] {
-                let m = t.get(c);
-                row.extend([m.mean, m.std_dev()]);
-            }
-            let cells: Vec<String> = row
-                .iter()
-                .map(|x| {
-                    if x.is_nan() {
-                        String::new()
-                    } else {
-                        format!("{x}")
-                    }
-                })
-                .collect();
-            s.push_str(&cells.join(","));
-            s.push('\n');
+            s.push_str(&csv_row(t));
         }
         s
     }
+}
+
+/// The header line of the CSV time series.
+pub const CSV_HEADER: &str = "time_s,h_mean_m,h_rms_m,h_p05_m,h_p50_m,h_p95_m,h_max_m,\
+     v_mean_m,v_rms_m,v_p05_m,v_p50_m,v_p95_m,v_max_m,\
+     n_mean_m,n_std_m,e_mean_m,e_std_m,d_mean_m,d_std_m\n";
+
+/// One line of the CSV time series (see [`ScenarioResult::csv`]); NaN is an empty cell.
+pub fn csv_row(t: &TimeStats) -> String {
+    let h = t.get(Component::Horizontal);
+    let v = t.get(Component::Vertical);
+    let mut row = vec![t.time_s, h.mean, h.rms()];
+    row.extend(BANDS.map(|p| t.horizontal_quantile_m(p)));
+    row.extend([h.max, v.mean, v.rms()]);
+    row.extend(BANDS.map(|p| t.vertical_quantile_m(p)));
+    row.push(v.max);
+    for c in [Component::North, Component::East, Component::Down] {
+        let m = t.get(c);
+        row.extend([m.mean, m.std_dev()]);
+    }
+    let cells: Vec<String> = row
+        .iter()
+        .map(|x| {
+            if x.is_nan() {
+                String::new()
+            } else {
+                format!("{x}")
+            }
+        })
+        .collect();
+    let mut s = cells.join(",");
+    s.push('\n');
+    s
 }
 
 fn opt(x: Option<f64>, digits: usize) -> String {

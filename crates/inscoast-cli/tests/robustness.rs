@@ -61,23 +61,29 @@ fn overflowing_noise_and_bias_are_refused_before_any_run() {
 }
 
 #[test]
-fn a_duration_whose_statistics_would_not_fit_is_refused_with_the_memory_needed() {
-    let o = run(&["campaign", "--runs", "1", "--duration-s", "1e7"]);
+fn a_campaign_that_fits_in_neither_layout_is_refused_with_the_memory_needed() {
+    // 10⁷ runs over 10⁸ output times: neither the series nor every run's state fits.
+    let o = run(&["campaign", "--runs", "10000000", "--duration-s", "1e7"]);
     assert_one_line_error(
         &o,
         &[
-            "output_interval_s = 0.1",
-            "100000002 output times",
-            "GB",
-            "at least",
+            "runs = 10000000",
+            "100000001 output times",
+            "GB holding the series",
+            "GB holding every run's state",
+            "--run-range",
         ],
     );
 }
 
 #[test]
 fn a_campaign_whose_errors_outgrow_f64_is_refused_not_reported() {
+    let dir = std::env::temp_dir().join(format!("inscoast-outgrow-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
     let o = run(&[
         "campaign",
+        "--out",
+        dir.to_str().unwrap(),
         "--runs",
         "4",
         "--duration-s",
@@ -92,12 +98,23 @@ fn a_campaign_whose_errors_outgrow_f64_is_refused_not_reported() {
     assert_one_line_error(
         &o,
         &[
-            "position error statistics at t =",
+            "position error",
+            "at t =",
             "must be finite",
             "likely parameter",
         ],
     );
     assert!(o.stdout.is_empty(), "a partial report was printed");
+    // The streamed time series was being written: nothing of it is left behind.
+    assert!(!dir.exists(), "{} was left behind", dir.display());
+    let parent = std::fs::read_dir(std::env::temp_dir()).unwrap();
+    let stem = dir.file_name().unwrap().to_string_lossy().into_owned();
+    assert!(
+        parent
+            .filter_map(|e| e.ok())
+            .all(|e| !e.file_name().to_string_lossy().contains(&stem)),
+        "a staging directory was left behind"
+    );
 }
 
 #[test]

@@ -327,7 +327,7 @@ fn plan_for(
         "runs",
         runs,
         &format!(
-            "over {n_out} output times needs about {:.1} GB holding the series or {:.1} GB holding every run's state ({} bytes a run), more than the {:.1} GB a campaign may use: split the runs with --run-range and merge the partials",
+            "over {n_out} output times needs about {:.1} GB holding the series or {:.1} GB holding every run's state ({} bytes a run), more than the {:.1} GB a campaign may use: run fewer runs per process (--run-range, then --merge) or a longer output_interval_s",
             run_major as f64 / 1e9,
             time_major as f64 / 1e9,
             run_state_bytes(),
