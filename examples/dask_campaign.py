@@ -15,7 +15,19 @@ Any Dask cluster: start ``dask scheduler`` somewhere and ``dask worker tcp://hos
 each machine (with fmpy installed), then pass ``--scheduler tcp://host:8786``. The FMU file
 is read here and shipped to the workers, so they need no shared file system.
 
-Needs: ``pip install fmpy "dask[distributed]"``.
+Native path (``--native``): each task runs the ``inscoast`` binary on a range of run indices
+(``inscoast campaign --run-range A..B --partial FILE``, one thread, whole blocks of 1024 runs)
+and the partials are merged here by ``inscoast campaign --merge``, which writes the
+``summary.json`` and ``timeseries.csv`` that one machine running every run writes, bit for bit.
+The binary is read here and shipped to the workers like the FMU::
+
+    python examples/dask_campaign.py --native target/release/inscoast --runs 5000 \
+        --native-out dask_native/
+
+Both paths print their throughput in runs per second per core (runs over wall time times
+workers, cluster start excluded, and for the native path also over the tasks' own time).
+
+Needs: ``pip install fmpy "dask[distributed]"`` (fmpy only for the FMU path).
 """
 
 import argparse
@@ -23,9 +35,13 @@ import hashlib
 import json
 import logging
 import os
+import subprocess
 import sys
 import tempfile
 import time
+
+# Runs per block of the native engine's fixed reduction; a run range starts on a block edge.
+BLOCK_RUNS = 1024
 
 # Per worker process: FMU digest -> (extracted directory, model description).
 _EXTRACTED = {}
@@ -93,6 +109,71 @@ def run_one(run_index, fmu_bytes, seed, duration_s, step_s, assignments):
     }
 
 
+# Per worker process: binary digest -> path of the extracted executable.
+_BINARIES = {}
+
+
+def _binary(exe_bytes):
+    """Writes the shipped ``inscoast`` binary once per worker process."""
+    key = hashlib.sha256(exe_bytes).hexdigest()
+    if key not in _BINARIES:
+        d = tempfile.mkdtemp(prefix="inscoast-bin-")
+        path = os.path.join(d, "inscoast")
+        with open(path, "wb") as f:
+            f.write(exe_bytes)
+        os.chmod(path, 0o755)
+        _BINARIES[key] = path
+    return _BINARIES[key]
+
+
+def run_range(first, end, exe_bytes, config):
+    """Runs first..end with the native engine on one thread: (first, partial bytes, seconds)."""
+    exe = _binary(exe_bytes)
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="inscoast-part-") as d:
+        out = os.path.join(d, "partial.bin")
+        cmd = [exe, "campaign", "--run-range", f"{first}..{end}", "--partial", out, "--threads", "1", *config]
+        p = subprocess.run(cmd, capture_output=True, text=True)
+        if p.returncode != 0:
+            raise RuntimeError(f"runs {first}..{end}: {p.stderr.strip()}")
+        with open(out, "rb") as f:
+            data = f.read()
+    return first, data, time.perf_counter() - t0
+
+
+def native_campaign(client, exe, a, workers):
+    """The native path: run ranges on the workers, partials merged here into a.native_out."""
+    with open(exe, "rb") as f:
+        exe_bytes = f.read()
+    config = ["--seed", str(a.seed), "--duration-s", repr(a.duration_s)]
+    for s in a.set:
+        config += ["--set", s]
+    per = a.runs_per_task
+    n = a.native_runs or a.runs
+    t0 = time.perf_counter()
+    shipped = client.scatter(exe_bytes, broadcast=True)
+    ranges = [(i, min(i + per, n)) for i in range(0, n, per)]
+    futures = client.map(run_range, [r[0] for r in ranges], [r[1] for r in ranges], exe_bytes=shipped,
+                         config=config, pure=False)
+    parts = sorted(client.gather(futures))
+    task_s = sum(p[2] for p in parts)
+    with tempfile.TemporaryDirectory(prefix="inscoast-merge-") as d:
+        files = []
+        for first, data, _ in parts:
+            path = os.path.join(d, f"runs_{first}.bin")
+            with open(path, "wb") as f:
+                f.write(data)
+            files.append(path)
+        p = subprocess.run([exe, "campaign", "--merge", *files, "--out", a.native_out],
+                           capture_output=True, text=True)
+        if p.returncode != 0:
+            raise RuntimeError(f"merge: {p.stderr.strip()}")
+    wall = time.perf_counter() - t0
+    print(f"native: {n} runs of {a.duration_s} s in {len(ranges)} tasks on {workers} Dask workers in "
+          f"{wall:.1f} s -> {a.native_out}: {n / (wall * workers):.0f} runs/s per core "
+          f"(wall), {n / task_s:.0f} runs/s per core (tasks' own time)")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--fmu", default="target/fmu/InsCoast.fmu", help="path of InsCoast.fmu (cargo xtask fmu)")
@@ -105,7 +186,22 @@ def main(argv=None):
     ap.add_argument("--scheduler", default=None, help="address of a running Dask scheduler, e.g. tcp://host:8786")
     ap.add_argument("--workers", type=int, default=2, help="worker processes of the LocalCluster")
     ap.add_argument("--out", default="dask_final.json", help="JSON file for the final errors")
+    ap.add_argument("--native", default=None, metavar="INSCOAST",
+                    help="path of the inscoast binary: run the native path (with --native-out)")
+    ap.add_argument("--native-out", default="dask_native", metavar="DIR",
+                    help="directory for the native path's merged summary.json and timeseries.csv")
+    ap.add_argument("--native-runs", type=int, default=None, metavar="N",
+                    help="runs of the native path (default: --runs)")
+    ap.add_argument("--runs-per-task", type=int, default=BLOCK_RUNS,
+                    help=f"runs per native task, a multiple of {BLOCK_RUNS}")
+    ap.add_argument("--no-fmu", action="store_true", help="skip the FMU path (with --native)")
     a = ap.parse_args(argv)
+    if a.runs_per_task < 1 or a.runs_per_task % BLOCK_RUNS != 0:
+        ap.error(f"--runs-per-task {a.runs_per_task}: must be a positive multiple of {BLOCK_RUNS}")
+    if a.native_runs is not None and a.native_runs < 1:
+        ap.error(f"--native-runs {a.native_runs}: must be at least 1")
+    if a.no_fmu and not a.native:
+        ap.error("--no-fmu needs --native")
     if a.runs < 1:
         ap.error(f"--runs {a.runs}: must be at least 1")
     if not (a.duration_s > 0 and a.step_s > 0):
@@ -113,8 +209,10 @@ def main(argv=None):
 
     from dask.distributed import Client, LocalCluster
 
-    with open(a.fmu, "rb") as f:
-        fmu_bytes = f.read()
+    fmu_bytes = None
+    if not a.no_fmu:
+        with open(a.fmu, "rb") as f:
+            fmu_bytes = f.read()
     t0 = time.perf_counter()
     cluster = None
     if a.scheduler:
@@ -124,11 +222,17 @@ def main(argv=None):
                                dashboard_address=None, silence_logs=logging.WARNING)
         client = Client(cluster)
     try:
+        workers = len(client.scheduler_info()["workers"])
+        if a.native:
+            native_campaign(client, a.native, a, workers)
+        if a.no_fmu:
+            return 0
+        t0 = time.perf_counter()
         fmu = client.scatter(fmu_bytes, broadcast=True)
         futures = client.map(run_one, range(a.runs), fmu_bytes=fmu, seed=a.seed, duration_s=a.duration_s,
                              step_s=a.step_s, assignments=a.set, pure=False)
         runs = sorted(client.gather(futures), key=lambda r: r["run_index"])
-        workers = len(client.scheduler_info()["workers"])
+        wall = time.perf_counter() - t0
     finally:
         client.close()
         if cluster is not None:
@@ -146,8 +250,8 @@ def main(argv=None):
     with open(tmp, "w") as f:
         json.dump(doc, f, indent=2)
     os.replace(tmp, a.out)
-    print(f"{a.runs} runs of {a.duration_s} s on {workers} Dask workers in "
-          f"{time.perf_counter() - t0:.1f} s -> {a.out}")
+    print(f"fmu: {a.runs} runs of {a.duration_s} s on {workers} Dask workers in "
+          f"{wall:.1f} s -> {a.out}: {a.runs / (wall * workers):.1f} runs/s per core (wall)")
     return 0
 
 

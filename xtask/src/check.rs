@@ -380,9 +380,10 @@ fn external(fmu: &Path, bin: &Path, clock: &mut Clock) -> Result<(), String> {
         }
     });
 
-    tally.check("Dask campaign (2 workers, 50 runs) vs native CLI", || {
-        dask_check(&py, fmu, &out_dir)
-    });
+    tally.check(
+        "Dask campaign (2 workers; FMU 50 runs, native 2100 runs) vs native CLI",
+        || dask_check(&py, fmu, &out_dir),
+    );
 
     tally.clock.report();
     println!(
@@ -402,6 +403,9 @@ fn external(fmu: &Path, bin: &Path, clock: &mut Clock) -> Result<(), String> {
 
 /// Runs of the Dask check: 50 runs over 2 workers (the campaign issue's figure).
 const DASK_RUNS: &str = "50";
+/// Runs of the Dask check's native path: three tasks of whole blocks (1024, 1024, 52), so
+/// that the merge folds several partials, one of them ending off a block edge.
+const DASK_NATIVE_RUNS: &str = "2100";
 
 /// The distributed path, proven: the same 50 runs by the native CLI (`inscoast campaign
 /// --dump-final`) and by `examples/dask_campaign.py` (fmpy on 2 Dask workers), compared run
@@ -442,9 +446,9 @@ fn dask_check(py: &Path, fmu: &Path, out_dir: &Path) -> Result<String, String> {
         }
     }
     let checker = examples.join("check_final_errors.py");
-    let native = out_dir.join("native_final.json");
+    let native_final = out_dir.join("native_final.json");
     let dask = out_dir.join("dask_final.json");
-    let _ = fs::remove_file(&native);
+    let _ = fs::remove_file(&native_final);
     let _ = fs::remove_file(&dask);
     let common = ["--seed", "1", "--runs", DASK_RUNS, "--duration-s", "20"];
     let o = capture(
@@ -460,11 +464,41 @@ fn dask_check(py: &Path, fmu: &Path, out_dir: &Path) -> Result<String, String> {
             ])
             .args(common)
             .arg("--dump-final")
-            .arg(&native),
+            .arg(&native_final),
     )?;
     if !o.status.success() {
         return Err(format!("inscoast campaign failed:\n{}", text(&o)));
     }
+    let one = out_dir.join("native_one_machine");
+    let merged = out_dir.join("dask_native");
+    let _ = fs::remove_dir_all(&one);
+    let _ = fs::remove_dir_all(&merged);
+    let o = capture(
+        cargo()
+            .args([
+                "run",
+                "--release",
+                "--quiet",
+                "-p",
+                "inscoast-cli",
+                "--",
+                "campaign",
+            ])
+            .args([
+                "--seed",
+                "1",
+                "--runs",
+                DASK_NATIVE_RUNS,
+                "--duration-s",
+                "20",
+                "--out",
+            ])
+            .arg(&one),
+    )?;
+    if !o.status.success() {
+        return Err(format!("inscoast campaign failed:\n{}", text(&o)));
+    }
+    let exe = target_dir().join("release").join("inscoast");
     let o = capture(
         Command::new(py)
             .arg(examples.join("dask_campaign.py"))
@@ -472,25 +506,72 @@ fn dask_check(py: &Path, fmu: &Path, out_dir: &Path) -> Result<String, String> {
             .arg(fmu)
             .args(common)
             .args(["--workers", "2", "--out"])
-            .arg(&dask),
+            .arg(&dask)
+            .arg("--native")
+            .arg(&exe)
+            .args(["--native-runs", DASK_NATIVE_RUNS, "--native-out"])
+            .arg(&merged),
     )?;
     if !o.status.success() {
         return Err(format!("dask_campaign.py failed:\n{}", text(&o)));
     }
+    let speeds: Vec<String> = text(&o)
+        .lines()
+        .filter(|l| l.starts_with("native:") || l.starts_with("fmu:"))
+        .map(|l| l.split(": ").last().unwrap_or(l).trim().to_string())
+        .collect();
+    let native = native_merge_matches(&one, &merged)?;
     let o = capture(
         Command::new(py)
             .arg(&checker)
-            .arg(&native)
+            .arg(&native_final)
             .arg(&dask)
             .args(["--tol", "1e-12"]),
     )?;
     let t = text(&o);
     if o.status.success() {
         let lines: Vec<&str> = t.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
-        Ok(lines.join("; "))
+        Ok(format!(
+            "{}; {native}; {}",
+            lines.join("; "),
+            speeds.join("; ")
+        ))
     } else {
         Err(format!("native and Dask runs differ:\n{t}"))
     }
+}
+
+/// The native Dask path's merged files against the one-machine CLI's: `timeseries.csv`
+/// byte for byte, `summary.json` equal but for the three fields that describe the
+/// invocation (command, threads, compute time).
+fn native_merge_matches(one: &Path, merged: &Path) -> Result<String, String> {
+    let read = |d: &Path, f: &str| {
+        fs::read(d.join(f)).map_err(|e| format!("{}: {e}", d.join(f).display()))
+    };
+    let (a, b) = (
+        read(one, "timeseries.csv")?,
+        read(merged, "timeseries.csv")?,
+    );
+    if a != b {
+        return Err("native Dask merge: timeseries.csv differs from the one-machine run".into());
+    }
+    let summary = |d: &Path| -> Result<serde_json::Value, String> {
+        let mut v: serde_json::Value = serde_json::from_slice(&read(d, "summary.json")?)
+            .map_err(|e| format!("summary.json: {e}"))?;
+        if let Some(m) = v.as_object_mut() {
+            for k in ["command", "threads", "compute_time_s"] {
+                m.remove(k);
+            }
+        }
+        Ok(v)
+    };
+    if summary(one)? != summary(merged)? {
+        return Err("native Dask merge: summary.json differs from the one-machine run".into());
+    }
+    Ok(format!(
+        "native merge of {DASK_NATIVE_RUNS} runs = one machine (timeseries.csv {} bytes identical, summary.json equal)",
+        a.len()
+    ))
 }
 
 /// fmutool prefixes each line with its level (`INFO     | …`, `ERROR    | …`): pass only on

@@ -9,12 +9,14 @@
 //!   masters (fmpy, fmutool, libcosimpy, Dask), compared with the own loader's run.
 //! - `masters`: only that last part, on the FMU already packaged.
 //! - `memcheck`: valgrind memcheck of a representative FMU session run by a C host.
+//! - `scaling`: the campaign engine's scaling table (10³–10⁶ runs, 1 and 2 threads).
 
 mod check;
 mod import_run;
 mod memcheck;
 mod package;
 mod readme;
+mod scaling;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -48,12 +50,13 @@ pub fn cargo() -> std::process::Command {
     std::process::Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()))
 }
 
-const USAGE: &str = "usage: cargo xtask <fmu | test | masters | readme | memcheck>
+const USAGE: &str = "usage: cargo xtask <fmu | test | masters | readme | memcheck | scaling>
   fmu      build, package and self-check target/fmu/InsCoast.fmu
   test     fmt, clippy, fmu, all tests and the external FMI masters (the one test command)
   masters  only the external FMI masters, on the FMU already packaged
   readme   rewrite the README's generated tables from the current code
-  memcheck valgrind memcheck of an FMU session through a C host (needs cc and valgrind)";
+  memcheck valgrind memcheck of an FMU session through a C host (needs cc and valgrind)
+  scaling  campaign wall time and memory for 10^3..10^6 runs on 1 and 2 threads (Markdown)";
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -63,6 +66,7 @@ fn main() -> ExitCode {
         Some("masters") if args.len() == 1 => check::masters(),
         Some("memcheck") if args.len() == 1 => memcheck::memcheck(),
         Some("readme") if args.len() == 1 => readme::readme(),
+        Some("scaling") if args.len() == 1 => scaling::scaling(),
         _ => Err(USAGE.to_string()),
     };
     match result {
