@@ -68,7 +68,7 @@ pub fn run_range_parser(s: &str) -> Result<Range<u64>, String> {
         (Ok(a), Ok(b)) if a < b => (a, b),
         _ => return Err(rule.into()),
     };
-    if a % BLOCK_RUNS != 0 {
+    if !a.is_multiple_of(BLOCK_RUNS) {
         return Err(format!(
             "start {a} must be a multiple of {BLOCK_RUNS} (the block of runs whose statistics merge exactly)"
         ));
@@ -80,7 +80,7 @@ pub fn run_range_parser(s: &str) -> Result<Range<u64>, String> {
 /// included): the same rows [`report::time_table`] picks from a whole series.
 fn table_row(j: usize, len: usize, rows: usize) -> bool {
     let step = (len / rows.max(1)).max(1);
-    j % step == 0 || j + 1 == len
+    j.is_multiple_of(step) || j + 1 == len
 }
 
 /// Runs `scenario`'s campaign on `pool`, writing `timeseries.csv` into `staging` (if any)
@@ -265,7 +265,8 @@ pub fn merge(
         set: inputs.set.clone(),
         imu: inputs.imu.clone(),
     })?;
-    if params::as_json(&p).to_string() != head.parameters {
+    let resolved = params::as_json(&p).to_string();
+    if resolved != head.parameters {
         return Err(format!(
             "--merge {}: its parameters do not follow from its inputs in this build",
             files[0].display()

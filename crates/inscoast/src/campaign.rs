@@ -394,7 +394,8 @@ struct Grid {
 
 impl Grid {
     fn len(&self) -> usize {
-        (self.samples / self.every + 1 + u64::from(self.samples % self.every != 0)) as usize
+        (self.samples / self.every + 1 + u64::from(!self.samples.is_multiple_of(self.every)))
+            as usize
     }
 
     /// Sample index of output time `j`.
@@ -1102,7 +1103,7 @@ impl Engine<'_> {
                         s.horizontal_hist.counts[pair[0] as usize] += 1;
                         s.vertical_hist.counts[pair[1] as usize] += 1;
                     }
-                    if (c + 1) % chunks_per_block == 0 || c + 1 == n_chunks {
+                    if (c + 1).is_multiple_of(chunks_per_block) || c + 1 == n_chunks {
                         for a in &mut acc {
                             a.close_block(keep_blocks);
                         }
@@ -1361,7 +1362,7 @@ pub fn run_partial(
     runs: std::ops::Range<u64>,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<CampaignPartial, ValueError> {
-    if runs.start % BLOCK_RUNS != 0 {
+    if !runs.start.is_multiple_of(BLOCK_RUNS) {
         return Err(reject(
             "run range start",
             runs.start,
@@ -1492,7 +1493,7 @@ pub fn merge_partials(mut parts: Vec<CampaignPartial>) -> Result<CampaignStats, 
             && p.histograms
                 .iter()
                 .all(|(h, v)| h.counts.len() == N_BINS && v.counts.len() == N_BINS);
-        if !shape_ok || p.first_run % BLOCK_RUNS != 0 {
+        if !shape_ok || !p.first_run.is_multiple_of(BLOCK_RUNS) {
             return Err(reject(
                 "partial",
                 format!("{}..{}", p.first_run, p.end_run),
