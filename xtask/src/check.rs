@@ -451,53 +451,25 @@ fn dask_check(py: &Path, fmu: &Path, out_dir: &Path) -> Result<String, String> {
     let _ = fs::remove_file(&native_final);
     let _ = fs::remove_file(&dask);
     let common = ["--seed", "1", "--runs", DASK_RUNS, "--duration-s", "20"];
-    let o = capture(
-        cargo()
-            .args([
-                "run",
-                "--release",
-                "--quiet",
-                "-p",
-                "inscoast-cli",
-                "--",
-                "campaign",
-            ])
-            .args(common)
-            .arg("--dump-final")
-            .arg(&native_final),
+    cli_campaign(
+        &common,
+        &["--dump-final".as_ref(), native_final.as_os_str()],
     )?;
-    if !o.status.success() {
-        return Err(format!("inscoast campaign failed:\n{}", text(&o)));
-    }
     let one = out_dir.join("native_one_machine");
     let merged = out_dir.join("dask_native");
     let _ = fs::remove_dir_all(&one);
     let _ = fs::remove_dir_all(&merged);
-    let o = capture(
-        cargo()
-            .args([
-                "run",
-                "--release",
-                "--quiet",
-                "-p",
-                "inscoast-cli",
-                "--",
-                "campaign",
-            ])
-            .args([
-                "--seed",
-                "1",
-                "--runs",
-                DASK_NATIVE_RUNS,
-                "--duration-s",
-                "20",
-                "--out",
-            ])
-            .arg(&one),
+    cli_campaign(
+        &[
+            "--seed",
+            "1",
+            "--runs",
+            DASK_NATIVE_RUNS,
+            "--duration-s",
+            "20",
+        ],
+        &["--out".as_ref(), one.as_os_str()],
     )?;
-    if !o.status.success() {
-        return Err(format!("inscoast campaign failed:\n{}", text(&o)));
-    }
     let exe = target_dir().join("release").join("inscoast");
     let o = capture(
         Command::new(py)
@@ -538,6 +510,29 @@ fn dask_check(py: &Path, fmu: &Path, out_dir: &Path) -> Result<String, String> {
         ))
     } else {
         Err(format!("native and Dask runs differ:\n{t}"))
+    }
+}
+
+/// Runs `inscoast campaign ARGS EXTRA` through cargo (release).
+fn cli_campaign(args: &[&str], extra: &[&std::ffi::OsStr]) -> Result<(), String> {
+    let o = capture(
+        cargo()
+            .args([
+                "run",
+                "--release",
+                "--quiet",
+                "-p",
+                "inscoast-cli",
+                "--",
+                "campaign",
+            ])
+            .args(args)
+            .args(extra),
+    )?;
+    if o.status.success() {
+        Ok(())
+    } else {
+        Err(format!("inscoast campaign failed:\n{}", text(&o)))
     }
 }
 

@@ -588,10 +588,15 @@ pub fn run_campaign_on(
         progress,
         &mut |_| Ok(()),
     )
-    .map_err(|e| match e {
+    .map_err(accepting_sink)
+}
+
+/// The campaign's error of a run whose sink accepts every time (so cannot be the sink's).
+fn accepting_sink(e: StreamError) -> ValueError {
+    match e {
         StreamError::Campaign(e) => e,
-        StreamError::Sink(_) => unreachable!("the sink above accepts every time"),
-    })
+        StreamError::Sink(_) => unreachable!("the sink accepts every time"),
+    }
 }
 
 /// A campaign whose series streams: each output time, once every run has reached it, is
@@ -724,10 +729,7 @@ pub fn run_partial(
             progress,
             &mut |_| Ok(()),
         )
-        .map_err(|e| match e {
-            StreamError::Campaign(e) => e,
-            StreamError::Sink(_) => unreachable!("the sink above accepts every time"),
-        })?;
+        .map_err(accepting_sink)?;
     let mut p = CampaignPartial {
         first_run: runs.start,
         end_run: runs.end,
