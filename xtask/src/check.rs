@@ -489,8 +489,19 @@ fn dask_check(py: &Path, fmu: &Path, out_dir: &Path) -> Result<String, String> {
     }
     let speeds: Vec<String> = text(&o)
         .lines()
-        .filter(|l| l.starts_with("native:") || l.starts_with("fmu:"))
-        .map(|l| l.split(": ").last().unwrap_or(l).trim().to_string())
+        .filter_map(|l| {
+            let path = if l.starts_with("native:") {
+                "native path"
+            } else if l.starts_with("fmu:") {
+                "FMU path"
+            } else {
+                return None;
+            };
+            Some(format!(
+                "{path} {}",
+                l.split(": ").last().unwrap_or(l).trim()
+            ))
+        })
         .collect();
     let native = native_merge_matches(&one, &merged)?;
     let o = capture(

@@ -182,7 +182,7 @@ pub(super) struct Engine<'a> {
 /// One chunk advanced through one window on one SIMD path.
 pub(super) struct AdvanceKernel<'a, 'e> {
     engine: &'a Engine<'e>,
-    slot: &'a mut Option<AnyChunk>,
+    slot: &'a mut Option<Box<AnyChunk>>,
     chunk: u64,
     window: std::ops::Range<usize>,
     progress: &'a (dyn Fn(u64) + Sync),
@@ -196,15 +196,17 @@ impl Kernel for AdvanceKernel<'_, '_> {
         Lanes<N>: LaneArray<N>,
     {
         if self.slot.is_none() {
-            *self.slot = Some(AnyChunk::wrap(self.engine.chunk_state::<N>(self.chunk)));
+            *self.slot = Some(Box::new(AnyChunk::wrap(
+                self.engine.chunk_state::<N>(self.chunk),
+            )));
         }
-        let state = self.slot.as_mut().and_then(AnyChunk::get::<N>);
+        let state = self.slot.as_mut().and_then(|b| b.state_mut::<N>());
         let Some(state) = state else {
             unreachable!("a campaign keeps one SIMD path, so one lane count, from start to end")
         };
         let mut w = self.engine.advance(state, self.chunk, self.window.clone());
         if self.window.end == self.engine.grid.len() {
-            let done = self.slot.take().and_then(AnyChunk::into::<N>);
+            let done = self.slot.take().and_then(|b| b.into_state::<N>());
             let Some(done) = done else {
                 unreachable!("the state was created above")
             };
@@ -236,7 +238,7 @@ impl AnyChunk {
         }
     }
 
-    fn get<const N: usize>(&mut self) -> Option<&mut ChunkState<N>>
+    fn state_mut<const N: usize>(&mut self) -> Option<&mut ChunkState<N>>
     where
         Lanes<N>: LaneArray<N>,
     {
@@ -247,7 +249,7 @@ impl AnyChunk {
         any.downcast_mut::<ChunkState<N>>()
     }
 
-    fn into<const N: usize>(self) -> Option<ChunkState<N>>
+    fn into_state<const N: usize>(self) -> Option<ChunkState<N>>
     where
         Lanes<N>: LaneArray<N>,
     {
@@ -428,7 +430,8 @@ impl Engine<'_> {
         // A wave bounds how many chunk results exist at once; its size does not change the
         // results (the fold is the same over chunks in index order).
         let wave = wave_chunks(self.end_run - self.first_run);
-        let mut states: Vec<Option<AnyChunk>> = Vec::new();
+        // One pointer a chunk while idle, so the list stays small for millions of runs.
+        let mut states: Vec<Option<Box<AnyChunk>>> = Vec::new();
         states.resize_with(n_chunks as usize, || None);
         let mut driven = Driven {
             series: Vec::new(),
