@@ -19,7 +19,7 @@ pub mod xml;
 
 #[cfg(feature = "render")]
 pub use html::documentation_html;
-pub use markdown::variable_table_markdown;
+pub use markdown::{replace_block, variable_table_markdown};
 #[cfg(feature = "render")]
 pub use xml::{guid, model_description_xml};
 

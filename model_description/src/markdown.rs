@@ -4,6 +4,17 @@ use std::fmt::Write as _;
 
 use crate::{Causality, VARIABLES, Variability, Variable};
 
+/// Replaces the generated block `name` of a Markdown `text` (the lines between
+/// `<!-- NAME:begin … -->` and `<!-- NAME:end -->`) with `body`; `None` if a marker is missing.
+pub fn replace_block(text: &str, name: &str, body: &str) -> Option<String> {
+    let begin = format!("<!-- {name}:begin");
+    let end = format!("<!-- {name}:end -->");
+    let b = text.find(&begin)?;
+    let b_line_end = b + text[b..].find('\n')? + 1;
+    let e = b_line_end + text[b_line_end..].find(&end)?;
+    Some(format!("{}{body}{}", &text[..b_line_end], &text[e..]))
+}
+
 /// One markdown table row per variable, in table order:
 /// name | causality | type | unit | start | range | description.
 pub fn variable_table_markdown() -> String {
@@ -44,6 +55,16 @@ fn escape(text: &str) -> String {
 mod tests {
     use super::*;
     use crate::{Bound, Kind, Range, Value};
+
+    #[test]
+    fn a_block_is_replaced_between_its_markers_only() {
+        let t = "a\n<!-- x:begin (generated) -->\nold\n<!-- x:end -->\nb\n";
+        assert_eq!(
+            replace_block(t, "x", "new\n").unwrap(),
+            "a\n<!-- x:begin (generated) -->\nnew\n<!-- x:end -->\nb\n"
+        );
+        assert!(replace_block(t, "y", "new\n").is_none());
+    }
 
     fn range(min: Bound, max: Bound) -> String {
         Range { min, max }.to_string()

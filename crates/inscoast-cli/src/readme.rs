@@ -8,21 +8,12 @@ use crate::report::{ScenarioResult, rms_3d};
 use crate::study;
 use inscoast::Parameters;
 use inscoast::campaign::{Axis, Component};
+use model_description::replace_block;
 use std::fmt::Write as _;
 use std::path::Path;
 
 /// Scenarios whose mean is a calibration target (so not out of sample).
 const FITTED: [&str; 2] = ["gyros", "accelerometers"];
-
-/// Replaces the block `name` of `text` with `body`; `None` if the markers are missing.
-pub fn replace_block(text: &str, name: &str, body: &str) -> Option<String> {
-    let begin = format!("<!-- {name}:begin");
-    let end = format!("<!-- {name}:end -->");
-    let b = text.find(&begin)?;
-    let b_line_end = b + text[b..].find('\n')? + 1;
-    let e = b_line_end + text[b_line_end..].find(&end)?;
-    Some(format!("{}{body}{}", &text[..b_line_end], &text[e..]))
-}
 
 /// Fails unless `file` is readable and has block `name` (checked before any work).
 pub fn check_markers(file: &Path, name: &str) -> Result<(), String> {
