@@ -4,8 +4,9 @@
 //! instability and ARW, one line per alert limit; and the trade space of coast time over
 //! (gyro ARW, gyro bias instability). PNG and SVG of each.
 
-use crate::design::{Question, coast_time_s};
-use crate::imu::{AllanData, equivalent};
+use crate::commands::design::Question;
+use crate::commands::imu::{AllanData, equivalent};
+use crate::design::coast_time_s;
 use inscoast::imu_spec::gm_peak;
 use inscoast::{ModelConfig, Parameters, Value};
 use plotters::coord::Shift;
@@ -148,7 +149,7 @@ struct PresetPoint {
 }
 
 fn points(p: &Parameters, q: &Question) -> Result<Vec<PresetPoint>, String> {
-    let rows = crate::design::preset_table(p, &q.limits_m, q.risk, q.max_coast_s)?;
+    let rows = crate::commands::design::preset_table(p, &q.limits_m, q.risk, q.max_coast_s)?;
     rows.into_iter()
         .map(|(name, coast)| {
             let pr = inscoast::imu_spec::preset(name).expect("preset");

@@ -3,7 +3,7 @@
 //! (IS P_by with its 95 % band, IS P_at, plain Monte Carlo where it has hits, the
 //! companion's Gaussian P_at), and HPL/VPL(t) against the alert limits. PNG and SVG.
 
-use crate::integrity_cmd::{IntegrityDoc, Z95};
+use crate::commands::integrity::{IntegrityDoc, Z95};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;

@@ -133,3 +133,25 @@ impl Drop for StagedFile {
         }
     }
 }
+
+/// Writes to stdout. A closed pipe (`inscoast … | head`) is not an error of the tool: the
+/// rest of the text is dropped and the command finishes its work (files are still written).
+pub fn say(text: &str) {
+    use std::io::Write;
+    if let Err(e) = std::io::stdout().lock().write_all(text.as_bytes())
+        && e.kind() != std::io::ErrorKind::BrokenPipe
+    {
+        eprintln!("error: writing to stdout: {e}");
+    }
+}
+
+#[macro_export]
+macro_rules! out {
+    ($($t:tt)*) => { $crate::output::say(&format!($($t)*)) };
+}
+
+#[macro_export]
+macro_rules! outln {
+    () => { $crate::output::say("\n") };
+    ($($t:tt)*) => { $crate::output::say(&format!("{}\n", format!($($t)*))) };
+}

@@ -3,8 +3,10 @@
 //! risk, protection levels from the covariance companion with their IS check, the printed
 //! report, `integrity.json` and the two figures.
 
+use crate::commands::{Common, base_parameters, command_line, pool, progress};
 use crate::output::Staging;
-use crate::{Common, base_parameters, command_line, params, pool, progress, say, study};
+use crate::output::say;
+use crate::{params, study};
 use clap::Args;
 use inscoast::campaign::{Axis, scenario_config};
 use inscoast::covariance::predict;

@@ -3,9 +3,12 @@
 //! [`inscoast::covariance::predict`]. No random numbers: the numbers are the linearised
 //! model's exact moments, the reference the Monte Carlo is checked against.
 
-use crate::study;
+use super::{Common, base_parameters, seconds_parser};
+use crate::{params, study};
+use clap::Args;
 use inscoast::ModelConfig;
 use inscoast::campaign::Scenario;
+use inscoast::campaign::scenario_config;
 use inscoast::covariance::{HORIZON_S, NavMoments, predict};
 use std::fmt::Write as _;
 
@@ -116,4 +119,31 @@ pub fn report(cfg: &ModelConfig, scenario: &Scenario, times_s: &[f64]) -> Result
         }
     }
     Ok(o)
+}
+
+#[derive(Args)]
+pub struct CovarianceArgs {
+    /// Coasting time (s).
+    #[arg(long, default_value_t = study::DURATION_S, value_name = "T", value_parser = seconds_parser, allow_negative_numbers = true)]
+    pub duration_s: f64,
+    /// Interval of the printed table (s).
+    #[arg(long, default_value_t = 1.0, value_name = "DT", value_parser = seconds_parser, allow_negative_numbers = true)]
+    pub interval_s: f64,
+    /// Only these sources (names as for `campaign --only`). Default: every source.
+    #[arg(long, value_name = "LIST")]
+    pub only: Option<String>,
+    /// Switch these sources off (names as for `campaign --only`).
+    #[arg(long, value_name = "LIST")]
+    pub off: Option<String>,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+pub fn run(a: CovarianceArgs) -> Result<(), String> {
+    let p = base_parameters(&a.common)?;
+    let scenario = params::selection(a.only.as_deref(), a.off.as_deref())?;
+    let cfg = scenario_config(&p, &scenario).map_err(|e| e.to_string())?;
+    let times = times(a.duration_s, a.interval_s)?;
+    out!("{}", report(&cfg, &scenario, &times)?);
+    Ok(())
 }

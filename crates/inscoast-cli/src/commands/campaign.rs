@@ -1,0 +1,135 @@
+//! `inscoast campaign`: a campaign of any parameter set and source selection, with
+//! streaming statistics, summary.json, the CSV time series and, on request, every run's final
+//! error.
+
+use super::{
+    Common, MAX_RECORDED_FINALS, base_parameters, command_line, pool, run_scenarios, runs_parser,
+    seconds_parser, simd_name, spec,
+};
+use crate::output::{StagedFile, Staging};
+use crate::{params, report, study, summary};
+use clap::Args;
+use serde_json::json;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct CampaignArgs {
+    /// Monte Carlo runs (run indices 0..N).
+    #[arg(long, default_value_t = study::RUNS, value_name = "N", value_parser = runs_parser, allow_negative_numbers = true)]
+    pub runs: u64,
+    /// Coasting time per run (s).
+    #[arg(long, default_value_t = study::DURATION_S, value_name = "T", value_parser = seconds_parser, allow_negative_numbers = true)]
+    pub duration_s: f64,
+    /// Only these sources, comma-separated: scenario names (init_velocity, accelerometers,
+    /// init_attitude, gyros, init_position) or source names (gyro_white, accel_turn_on, …).
+    /// Default: every source (each still needs a non-zero σ to act).
+    #[arg(long, value_name = "LIST")]
+    pub only: Option<String>,
+    /// Switch these sources off (same names as --only), e.g. `--off gyros,init_position`.
+    #[arg(long, value_name = "LIST")]
+    pub off: Option<String>,
+    /// Directory for summary.json and timeseries.csv.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Write every run's final north/east/down position error (m) to this JSON file
+    /// (for comparing with the FMU run by run).
+    #[arg(long, value_name = "FILE")]
+    pub dump_final: Option<PathBuf>,
+    /// Interval of the time series (s), rounded to whole IMU samples.
+    #[arg(long, default_value_t = inscoast::campaign::DEFAULT_OUTPUT_INTERVAL_S, value_name = "DT", value_parser = seconds_parser, allow_negative_numbers = true)]
+    pub output_interval_s: f64,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+pub fn run(a: CampaignArgs) -> Result<(), String> {
+    let p = base_parameters(&a.common)?;
+    let scenario = params::selection(a.only.as_deref(), a.off.as_deref())?;
+    let mut sp = spec(a.runs, a.duration_s, a.output_interval_s);
+    if a.dump_final.is_some() {
+        if a.runs > MAX_RECORDED_FINALS {
+            return Err(format!(
+                "--dump-final keeps one entry per run: at most {MAX_RECORDED_FINALS} runs (got --runs {})",
+                a.runs
+            ));
+        }
+        sp.record_finals = a.runs;
+    }
+    let staging = a.out.as_deref().map(Staging::new).transpose()?;
+    let dump = a
+        .dump_final
+        .as_deref()
+        .map(|f| StagedFile::new(f, "--dump-final"))
+        .transpose()?;
+    let pool = pool(&a.common)?;
+    let t0 = Instant::now();
+    let mut results = run_scenarios(&p, vec![scenario], &sp, &pool)?;
+    let elapsed = t0.elapsed().as_secs_f64();
+    let r = results.remove(0);
+    let summary = r.summary();
+    outln!(
+        "inscoast campaign: {} × {} runs × {} s, IMU {} Hz, seed {}, active sources: {}: {:.3} s on {} threads, {} SIMD path",
+        r.scenario.name,
+        r.stats.runs,
+        r.stats.final_time_s(),
+        p.imu_rate_hz,
+        r.stats.seed,
+        if summary.active_sources.is_empty() {
+            "none".to_string()
+        } else {
+            summary.active_sources.join(", ")
+        },
+        elapsed,
+        pool.current_num_threads(),
+        simd_name()
+    );
+    if !a.common.set.is_empty() {
+        outln!("parameters set: {}", a.common.set.join(" "));
+    }
+    outln!();
+    out!("{}", report::time_table(&r, 10));
+    outln!();
+    out!("{}", report::final_details(&r));
+    let results = vec![r];
+    if let Some(f) = dump {
+        let r = &results[0];
+        let runs: Vec<_> = r
+            .stats
+            .recorded
+            .finals_ned_m
+            .iter()
+            .enumerate()
+            .map(|(i, e)| json!({"run_index": i, "pos_err_n_m": e[0], "pos_err_e_m": e[1], "pos_err_d_m": e[2]}))
+            .collect();
+        let doc = json!({
+            "source": "inscoast campaign (native)",
+            "seed": r.stats.seed,
+            "duration_s": r.stats.final_time_s(),
+            "only": a.only,
+            "off": a.off,
+            "set": a.common.set,
+            "runs": runs,
+        });
+        f.commit(&serde_json::to_vec_pretty(&doc).map_err(|e| e.to_string())?)?;
+    }
+    if let Some(st) = staging {
+        st.write(
+            "summary.json",
+            &summary::to_json(
+                &p,
+                &command_line(),
+                &results,
+                elapsed,
+                pool.current_num_threads(),
+            )?,
+        )?;
+        st.write("timeseries.csv", results[0].csv().as_bytes())?;
+        let dir = st.commit()?;
+        outln!(
+            "\nwrote summary.json and timeseries.csv to {}",
+            dir.display()
+        );
+    }
+    Ok(())
+}
