@@ -12,6 +12,7 @@
 //! with SE_study = σ/√1000 estimated from our runs' σ.
 
 use crate::study;
+use anyhow::{Context as _, Result};
 use inscoast::Parameters;
 use inscoast::campaign::{CampaignSpec, Component, Scenario, run_campaign, scenario_config};
 use model_description::Value;
@@ -66,12 +67,11 @@ struct Eval<'a> {
 
 impl Eval<'_> {
     /// (mean, max, σ) of the final horizontal error at τ.
-    fn at(&mut self, tau_s: f64) -> Result<(f64, f64, f64), String> {
+    fn at(&mut self, tau_s: f64) -> Result<(f64, f64, f64)> {
         let mut p = self.p.clone();
-        p.set(self.parameter, Value::Real(tau_s))
-            .map_err(|e| e.to_string())?;
-        let cfg = scenario_config(&p, &self.scenario).map_err(|e| e.to_string())?;
-        let st = run_campaign(&cfg, &self.spec, &|_| {}).map_err(|e| e.to_string())?;
+        p.set(self.parameter, Value::Real(tau_s))?;
+        let cfg = scenario_config(&p, &self.scenario)?;
+        let st = run_campaign(&cfg, &self.spec, &|_| {})?;
         self.count += 1;
         let h = st.final_stats().get(Component::Horizontal);
         Ok((h.mean, h.max, h.std_dev()))
@@ -79,11 +79,7 @@ impl Eval<'_> {
 
     /// τ with mean(τ) = target, by Illinois regula falsi on ln τ; `None` if the target lies
     /// outside the means at the ends of the search interval.
-    fn solve(
-        &mut self,
-        target: f64,
-        ends: ((f64, f64), (f64, f64)),
-    ) -> Result<Option<f64>, String> {
+    fn solve(&mut self, target: f64, ends: ((f64, f64), (f64, f64))) -> Result<Option<f64>> {
         let ((mut a, fa0), (mut b, fb0)) = ((ends.0.0.ln(), ends.0.1), (ends.1.0.ln(), ends.1.1));
         let (mut fa, mut fb) = (fa0 - target, fb0 - target);
         if fa > 0.0 || fb < 0.0 {
@@ -123,16 +119,16 @@ pub fn fit(
     parameter: &'static str,
     scenario: &'static str,
     runs: u64,
-) -> Result<Fit, String> {
-    let row = study::row(scenario).ok_or_else(|| format!("no study row for {scenario}"))?;
+) -> Result<Fit> {
+    let row = study::row(scenario).with_context(|| format!("no study row for {scenario}"))?;
     let (target, study_max) = row
         .mean_h_m
         .zip(row.max_h_m)
-        .ok_or_else(|| format!("the study gives no mean/max for {scenario}"))?;
+        .with_context(|| format!("the study gives no mean/max for {scenario}"))?;
     let mut e = Eval {
         p,
         parameter,
-        scenario: Scenario::by_name(scenario).ok_or_else(|| format!("no scenario {scenario}"))?,
+        scenario: Scenario::by_name(scenario).with_context(|| format!("no scenario {scenario}"))?,
         spec: CampaignSpec::new(runs, study::DURATION_S),
         count: 0,
     };
@@ -140,7 +136,7 @@ pub fn fit(
     e.spec.output_interval_s = study::DURATION_S;
     let lo = (TAU_MIN_S, e.at(TAU_MIN_S)?.0);
     let hi = (TAU_MAX_S, e.at(TAU_MAX_S)?.0);
-    let tau = e.solve(target, (lo, hi))?.ok_or_else(|| {
+    let tau = e.solve(target, (lo, hi))?.with_context(|| {
         format!(
             "{parameter}: the {scenario} mean horizontal error at {} s runs from {:.4} m (τ = {TAU_MIN_S} s) to {:.4} m (τ = {TAU_MAX_S} s); the study's {target} m is outside it under this noise reading",
             study::DURATION_S,

@@ -14,6 +14,7 @@
 //!   plain Monte Carlo counting first crossings today; an importance-sampling estimator can
 //!   take its place without changing the search.
 
+use anyhow::{Result, anyhow};
 use inscoast::campaign::{CampaignSpec, run_campaign};
 use inscoast::covariance::{NavMoments, Prediction, predict};
 use inscoast::{ModelConfig, Parameters, Source, SourceSet, Value};
@@ -28,12 +29,12 @@ pub enum Group {
 }
 
 impl Group {
-    pub fn parse(s: &str) -> Result<Self, String> {
+    pub fn parse(s: &str) -> Result<Self> {
         match s {
             "gyros" => Ok(Self::Gyros),
             "accelerometers" => Ok(Self::Accelerometers),
             "init_attitude" => Ok(Self::InitialAttitude),
-            _ => Err(format!(
+            _ => Err(anyhow!(
                 "--group {s}: unknown source group (known: gyros, accelerometers, init_attitude)"
             )),
         }
@@ -115,12 +116,12 @@ impl Group {
 
 /// `p` with every σ of `group` multiplied by `k`; the error names a parameter whose scaled
 /// value leaves its range.
-pub fn scaled(p: &Parameters, group: Group, k: f64) -> Result<Parameters, String> {
+pub fn scaled(p: &Parameters, group: Group, k: f64) -> Result<Parameters> {
     let mut q = p.clone();
     for name in group.parameters(p.noise_model) {
         if let Some(Value::Real(x)) = p.get(name) {
             q.set(name, Value::Real(x * k))
-                .map_err(|e| format!("scaling {} by {k:.4}: {e}", group.name()))?;
+                .map_err(|e| anyhow!("scaling {} by {k:.4}: {e}", group.name()))?;
         }
     }
     Ok(q)
@@ -146,19 +147,14 @@ fn combined(pred: &Prediction, i: usize, group: SourceSet, k: f64) -> NavMoments
         })
 }
 
-fn p_exceed(cfg: &ModelConfig, t: f64, limit_m: f64) -> Result<f64, String> {
-    let pred = predict(cfg, &[t], cfg.sources).map_err(|e| e.to_string())?;
+fn p_exceed(cfg: &ModelConfig, t: f64, limit_m: f64) -> Result<f64> {
+    let pred = predict(cfg, &[t], cfg.sources)?;
     Ok(combined(&pred, 0, SourceSet::NONE, 1.0).prob_horizontal_exceeds(limit_m))
 }
 
 /// First time (s, to 1 ms) at which P(horizontal error > `limit_m`) exceeds `risk`, all
 /// active sources of `cfg`; `None` if not within `max_s`.
-pub fn coast_time_s(
-    cfg: &ModelConfig,
-    limit_m: f64,
-    risk: f64,
-    max_s: f64,
-) -> Result<Option<f64>, String> {
+pub fn coast_time_s(cfg: &ModelConfig, limit_m: f64, risk: f64, max_s: f64) -> Result<Option<f64>> {
     // 1 s steps to 120 s, then 5 % steps (the probability rises monotonically over the
     // first quarter Schuler period, 21 min, so a coarser grid there misses no crossing).
     let mut grid: Vec<f64> = Vec::new();
@@ -167,7 +163,7 @@ pub fn coast_time_s(
         t = if t < 120.0 { t + 1.0 } else { t * 1.05 };
         grid.push(t.min(max_s));
     }
-    let pred = predict(cfg, &grid, cfg.sources).map_err(|e| e.to_string())?;
+    let pred = predict(cfg, &grid, cfg.sources)?;
     let Some(j) = (0..grid.len()).find(|&i| {
         combined(&pred, i, SourceSet::NONE, 1.0).prob_horizontal_exceeds(limit_m) > risk
     }) else {
@@ -205,8 +201,8 @@ pub fn largest_scale(
     coast_s: f64,
     risk: f64,
     k_max: f64,
-) -> Result<Scale, String> {
-    let pred = predict(cfg, &[coast_s], cfg.sources).map_err(|e| e.to_string())?;
+) -> Result<Scale> {
+    let pred = predict(cfg, &[coast_s], cfg.sources)?;
     let g = group.sources();
     let p = |k: f64| combined(&pred, 0, g, k).prob_horizontal_exceeds(limit_m);
     let p0 = p(0.0);
@@ -243,12 +239,7 @@ pub struct RiskEstimate {
 /// Something that estimates the crossing probability of a configuration (plain Monte Carlo
 /// now; importance sampling plugs in here).
 pub trait RiskEstimator {
-    fn estimate(
-        &self,
-        cfg: &Arc<ModelConfig>,
-        limit_m: f64,
-        coast_s: f64,
-    ) -> Result<RiskEstimate, String>;
+    fn estimate(&self, cfg: &Arc<ModelConfig>, limit_m: f64, coast_s: f64) -> Result<RiskEstimate>;
 }
 
 /// Plain Monte Carlo: the share of runs whose horizontal error exceeded L at some IMU sample
@@ -279,16 +270,11 @@ pub fn clopper_pearson(k: u64, n: u64, alpha: f64) -> (f64, f64) {
 }
 
 impl RiskEstimator for MonteCarlo {
-    fn estimate(
-        &self,
-        cfg: &Arc<ModelConfig>,
-        limit_m: f64,
-        coast_s: f64,
-    ) -> Result<RiskEstimate, String> {
+    fn estimate(&self, cfg: &Arc<ModelConfig>, limit_m: f64, coast_s: f64) -> Result<RiskEstimate> {
         let mut spec = CampaignSpec::new(self.runs, coast_s);
         spec.output_interval_s = coast_s;
         spec.horizontal_limits_m = vec![limit_m];
-        let stats = run_campaign(cfg, &spec, &|_| {}).map_err(|e| e.to_string())?;
+        let stats = run_campaign(cfg, &spec, &|_| {})?;
         let k = stats.crossings[0].runs_crossed;
         Ok(RiskEstimate {
             estimator: "Monte Carlo (first crossings)".into(),

@@ -9,6 +9,7 @@
 
 use crate::report::ScenarioResult;
 use crate::study;
+use anyhow::{Result, anyhow};
 use inscoast::campaign::{Axis, Component};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -17,11 +18,11 @@ use std::path::Path;
 
 /// Registers the figure font: `$INSCOAST_FONT` when set, else the embedded DejaVu Sans. A
 /// set but unusable `$INSCOAST_FONT` is an error, not a silent fallback. Call before any work.
-pub fn init_font() -> Result<(), String> {
+pub fn init_font() -> Result<()> {
     let (bytes, origin): (&'static [u8], String) = match std::env::var_os("INSCOAST_FONT") {
         Some(path) => {
             let bytes = std::fs::read(&path).map_err(|e| {
-                format!(
+                anyhow!(
                     "INSCOAST_FONT = {}: cannot read: {e}",
                     path.to_string_lossy()
                 )
@@ -39,18 +40,24 @@ pub fn init_font() -> Result<(), String> {
     };
     for style in [FontStyle::Normal, FontStyle::Bold] {
         plotters::style::register_font("sans-serif", style, bytes)
-            .map_err(|_| format!("{origin}: not a usable TrueType font"))?;
+            .map_err(|_| anyhow!("{origin}: not a usable TrueType font"))?;
     }
     Ok(())
 }
 
-trait Ok_<T> {
-    fn s(self) -> Result<T, String>;
+/// A plotters result as this tool's error: "drawing: " and what plotters says.
+pub fn drawing<T, E: std::fmt::Display>(r: std::result::Result<T, E>) -> Result<T> {
+    r.map_err(|e| anyhow!("drawing: {e}"))
 }
 
-impl<T, E: std::fmt::Display> Ok_<T> for Result<T, E> {
-    fn s(self) -> Result<T, String> {
-        self.map_err(|e| format!("drawing: {e}"))
+/// [`drawing`] as a method, for chains of plotters calls.
+trait Drawing<T> {
+    fn drawing(self) -> Result<T>;
+}
+
+impl<T, E: std::fmt::Display> Drawing<T> for std::result::Result<T, E> {
+    fn drawing(self) -> Result<T> {
+        drawing(self)
     }
 }
 
@@ -114,7 +121,7 @@ fn runs_panel<DB: DrawingBackend>(
     band: [Vec<f64>; 3],
     limits: &[(f64, Option<f64>)],
     lines_note: &str,
-) -> Result<(), String> {
+) -> Result<()> {
     let first = |l: f64| limits.iter().find(|x| x.0 == l).and_then(|x| x.1);
     let limits: Vec<f64> = limits.iter().map(|x| x.0).collect();
     let t_end = times.last().copied().unwrap_or(1.0);
@@ -138,7 +145,7 @@ fn runs_panel<DB: DrawingBackend>(
         .x_label_area_size(45)
         .y_label_area_size(70)
         .build_cartesian_2d(0.0..t_end, 0.0..y_max)
-        .s()?;
+        .drawing()?;
     chart
         .configure_mesh()
         .x_desc("time since GNSS loss (s)")
@@ -150,7 +157,7 @@ fn runs_panel<DB: DrawingBackend>(
         .light_line_style(TRANSPARENT)
         .bold_line_style(RGBColor(225, 225, 225))
         .draw()
-        .s()?;
+        .drawing()?;
     // Fainter lines for more runs, so that density stays readable.
     let alpha = (12.0 / values.len().max(1) as f64).clamp(0.04, 0.6);
     for (i, v) in values.iter().enumerate() {
@@ -159,7 +166,7 @@ fn runs_panel<DB: DrawingBackend>(
                 times.iter().copied().zip(v.iter().copied()),
                 RUN_BLUE.mix(alpha),
             ))
-            .s()?;
+            .drawing()?;
         if i == 0 {
             s.label(format!("each run{lines_note}")).legend(|(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], RUN_BLUE.stroke_width(2))
@@ -173,7 +180,7 @@ fn runs_panel<DB: DrawingBackend>(
             times.iter().copied().zip(mid.iter().copied()),
             black,
         ))
-        .s()?
+        .drawing()?
         .label("median of all runs")
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], black));
     let dash = BLACK.stroke_width(1);
@@ -185,7 +192,7 @@ fn runs_panel<DB: DrawingBackend>(
                 4,
                 dash,
             ))
-            .s()?;
+            .drawing()?;
         if k == 0 {
             s.label("5 % and 95 % of all runs")
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], dash));
@@ -195,7 +202,7 @@ fn runs_panel<DB: DrawingBackend>(
         let c = LIMIT_COLORS[i % LIMIT_COLORS.len()].stroke_width(2);
         chart
             .draw_series(DashedLineSeries::new([(0.0, l), (t_end, l)], 10, 5, c))
-            .s()?
+            .drawing()?
             .label(match first(l) {
                 Some(t) => format!("alert limit {l} m: first run crosses at {t:.2} s"),
                 None => format!("alert limit {l} m: no run crosses"),
@@ -204,7 +211,7 @@ fn runs_panel<DB: DrawingBackend>(
         if let Some(t) = first(l) {
             chart
                 .draw_series(std::iter::once(Circle::new((t, l), 6, c)))
-                .s()?;
+                .drawing()?;
         }
     }
     chart
@@ -214,15 +221,12 @@ fn runs_panel<DB: DrawingBackend>(
         .border_style(RGBColor(160, 160, 160))
         .label_font(font(14))
         .draw()
-        .s()
+        .drawing()
 }
 
 /// Horizontal (top) and vertical (bottom) error of the recorded runs against time.
-fn runs_figure<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    r: &ScenarioResult,
-) -> Result<(), String> {
-    root.fill(&WHITE).s()?;
+fn runs_figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, r: &ScenarioResult) -> Result<()> {
+    root.fill(&WHITE).drawing()?;
     let st = &r.stats;
     let times: Vec<f64> = st.series.iter().map(|t| t.time_s).collect();
     let rec = &st.recorded;
@@ -279,7 +283,7 @@ fn runs_figure<DB: DrawingBackend>(
         &limits(Axis::Vertical),
         &note,
     )?;
-    root.present().s()
+    root.present().drawing()
 }
 
 /// Equal-width bins over [lo, hi]: counts per bin.
@@ -295,11 +299,8 @@ fn bin(values: &[f64], lo: f64, hi: f64, n: usize) -> Vec<u64> {
 
 /// Histograms of the final north, east, down errors with the normal density of the same
 /// mean and σ.
-fn ned_figure<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    r: &ScenarioResult,
-) -> Result<(), String> {
-    root.fill(&WHITE).s()?;
+fn ned_figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, r: &ScenarioResult) -> Result<()> {
+    root.fill(&WHITE).drawing()?;
     let st = &r.stats;
     let finals = &st.recorded.finals_ned_m;
     let (title_area, body) = root.split_vertically(40);
@@ -317,7 +318,7 @@ fn ned_figure<DB: DrawingBackend>(
             ),
             font(22),
         )
-        .s()?;
+        .drawing()?;
     let panels = body.split_evenly((1, 3));
     let jbs = st.final_jarque_bera();
     for (k, (area, name)) in panels.iter().zip(["north", "east", "down"]).enumerate() {
@@ -351,7 +352,7 @@ fn ned_figure<DB: DrawingBackend>(
             .x_label_area_size(45)
             .y_label_area_size(55)
             .build_cartesian_2d(lo..hi, 0.0..y_max)
-            .s()?;
+            .drawing()?;
         chart
             .configure_mesh()
             .x_desc(format!("{name} error (m)"))
@@ -364,13 +365,13 @@ fn ned_figure<DB: DrawingBackend>(
             .light_line_style(TRANSPARENT)
             .bold_line_style(RGBColor(225, 225, 225))
             .draw()
-            .s()?;
+            .drawing()?;
         chart
             .draw_series(counts.iter().enumerate().map(|(i, &c)| {
                 let x0 = lo + i as f64 * w;
                 Rectangle::new([(x0, 0.0), (x0 + w, c as f64)], RUN_BLUE.mix(0.6).filled())
             }))
-            .s()?
+            .drawing()?
             .label("runs")
             .legend(|(x, y)| {
                 Rectangle::new([(x, y - 5), (x + 15, y + 5)], RUN_BLUE.mix(0.6).filled())
@@ -383,7 +384,7 @@ fn ned_figure<DB: DrawingBackend>(
                     .map(|x| (x, pdf(x))),
                 red,
             ))
-            .s()?
+            .drawing()?
             .label("normal, same mean and σ")
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red));
         chart
@@ -393,9 +394,9 @@ fn ned_figure<DB: DrawingBackend>(
             .border_style(RGBColor(160, 160, 160))
             .label_font(font(12))
             .draw()
-            .s()?;
+            .drawing()?;
     }
-    root.present().s()
+    root.present().drawing()
 }
 
 /// Final horizontal error of the initial-attitude and gyro scenarios, overlaid.
@@ -403,8 +404,8 @@ fn attitude_vs_gyro_figure<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     att: &ScenarioResult,
     gyro: &ScenarioResult,
-) -> Result<(), String> {
-    root.fill(&WHITE).s()?;
+) -> Result<()> {
+    root.fill(&WHITE).drawing()?;
     let h = |r: &ScenarioResult| -> Vec<f64> {
         r.stats
             .recorded
@@ -437,7 +438,7 @@ fn attitude_vs_gyro_figure<DB: DrawingBackend>(
         .x_label_area_size(50)
         .y_label_area_size(65)
         .build_cartesian_2d(0.0..hi, 0.0..y_max)
-        .s()?;
+        .drawing()?;
     chart
         .configure_mesh()
         .x_desc(format!("horizontal error at {t} s (m)"))
@@ -449,7 +450,7 @@ fn attitude_vs_gyro_figure<DB: DrawingBackend>(
         .light_line_style(TRANSPARENT)
         .bold_line_style(RGBColor(225, 225, 225))
         .draw()
-        .s()?;
+        .drawing()?;
     let colors = [RGBColor(255, 127, 14), RGBColor(31, 119, 180)];
     for ((counts, vals), (r, c)) in [(&ca, &a), (&cg, &g)]
         .into_iter()
@@ -465,7 +466,7 @@ fn attitude_vs_gyro_figure<DB: DrawingBackend>(
                 let x0 = i as f64 * w;
                 Rectangle::new([(x0, 0.0), (x0 + w, k as f64)], c.mix(0.45).filled())
             }))
-            .s()?
+            .drawing()?
             .label(format!(
                 "{}: mean {mean:.2} m, max {max:.2} m{study_txt}",
                 r.scenario.label
@@ -476,13 +477,13 @@ fn attitude_vs_gyro_figure<DB: DrawingBackend>(
         let cs = c.stroke_width(2);
         chart
             .draw_series(LineSeries::new([(mean, 0.0), (mean, y_max)], cs))
-            .s()?;
+            .drawing()?;
     }
     let lc = LIMIT_COLORS[0].stroke_width(2);
     let l = study::HORIZONTAL_LIMITS_M[0];
     chart
         .draw_series(DashedLineSeries::new([(l, 0.0), (l, y_max)], 10, 5, lc))
-        .s()?
+        .drawing()?
         .label(format!("alert limit {l} m (CAT III)"))
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], lc));
     chart
@@ -492,8 +493,8 @@ fn attitude_vs_gyro_figure<DB: DrawingBackend>(
         .border_style(RGBColor(160, 160, 160))
         .label_font(font(15))
         .draw()
-        .s()?;
-    root.present().s()
+        .drawing()?;
+    root.present().drawing()
 }
 
 /// Median and 5–95 % band of the horizontal error of every scenario, log scale, with the
@@ -501,8 +502,8 @@ fn attitude_vs_gyro_figure<DB: DrawingBackend>(
 fn overview_figure<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     results: &[ScenarioResult],
-) -> Result<(), String> {
-    root.fill(&WHITE).s()?;
+) -> Result<()> {
+    root.fill(&WHITE).drawing()?;
     let t_end = results[0].stats.final_time_s();
     let y_lo = 1e-3;
     let y_hi = results
@@ -522,7 +523,7 @@ fn overview_figure<DB: DrawingBackend>(
         .x_label_area_size(50)
         .y_label_area_size(75)
         .build_cartesian_2d(0.0..t_end, (y_lo..y_hi).log_scale())
-        .s()?;
+        .drawing()?;
     chart
         .configure_mesh()
         .x_desc("time since GNSS loss (s)")
@@ -534,7 +535,7 @@ fn overview_figure<DB: DrawingBackend>(
         .light_line_style(RGBColor(242, 242, 242))
         .bold_line_style(RGBColor(215, 215, 215))
         .draw()
-        .s()?;
+        .drawing()?;
     let gray = RGBColor(110, 110, 110);
     for (i, &l) in study::HORIZONTAL_LIMITS_M.iter().enumerate() {
         use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -545,7 +546,7 @@ fn overview_figure<DB: DrawingBackend>(
                 5,
                 gray.stroke_width(1),
             ))
-            .s()?;
+            .drawing()?;
         // The two close limits get their labels on opposite sides of their lines.
         let (y, v) = if i == 0 {
             (l / 1.03, VPos::Top)
@@ -558,7 +559,7 @@ fn overview_figure<DB: DrawingBackend>(
                 (0.995 * t_end, y),
                 font(13).color(&gray).pos(Pos::new(HPos::Right, v)),
             )))
-            .s()?;
+            .drawing()?;
     }
     for (i, r) in results.iter().enumerate() {
         let c = SCENARIO_COLORS[i % SCENARIO_COLORS.len()];
@@ -576,7 +577,7 @@ fn overview_figure<DB: DrawingBackend>(
         );
         chart
             .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.12))))
-            .s()?;
+            .drawing()?;
         let cs = c.stroke_width(2);
         chart
             .draw_series(LineSeries::new(
@@ -585,7 +586,7 @@ fn overview_figure<DB: DrawingBackend>(
                     .filter(|p| p.1 >= y_lo),
                 cs,
             ))
-            .s()?
+            .drawing()?
             .label(r.scenario.label.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], cs));
     }
@@ -597,16 +598,16 @@ fn overview_figure<DB: DrawingBackend>(
         .border_style(RGBColor(160, 160, 160))
         .label_font(font(15))
         .draw()
-        .s()?;
-    root.present().s()
+        .drawing()?;
+    root.present().drawing()
 }
 
 /// A figure to draw: file stem and painter.
-type Painter<'a> = Box<dyn Fn(&Path, bool) -> Result<(), String> + Sync + 'a>;
+type Painter<'a> = Box<dyn Fn(&Path, bool) -> Result<()> + Sync + 'a>;
 
 /// Draws every figure of `inscoast reproduce` into `dir` (PNG, plus SVG for all but the
 /// trajectory plots), in parallel. Returns the file names.
-pub fn reproduce_figures(dir: &Path, results: &[ScenarioResult]) -> Result<Vec<String>, String> {
+pub fn reproduce_figures(dir: &Path, results: &[ScenarioResult]) -> Result<Vec<String>> {
     let size = (1400, 1000);
     let mut jobs: Vec<(String, Painter)> = Vec::new();
     for r in results {
@@ -680,6 +681,6 @@ pub fn reproduce_figures(dir: &Path, results: &[ScenarioResult]) -> Result<Vec<S
             }
             Ok(out)
         })
-        .collect::<Result<_, String>>()?;
+        .collect::<Result<_>>()?;
     Ok(names.into_iter().flatten().collect())
 }

@@ -7,15 +7,13 @@
 use crate::commands::design::Question;
 use crate::commands::imu::{AllanData, equivalent};
 use crate::design::coast_time_s;
+use crate::figures::drawing;
+use anyhow::Result;
 use inscoast::imu_spec::gm_peak;
 use inscoast::{ModelConfig, Parameters, Value};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
-
-fn s<T, E: std::fmt::Display>(r: Result<T, E>) -> Result<T, String> {
-    r.map_err(|e| format!("drawing: {e}"))
-}
 
 fn font(size: u32) -> TextStyle<'static> {
     ("sans-serif", size).into_font().into()
@@ -50,10 +48,10 @@ macro_rules! twice {
 fn allan_panels<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     data: &[AllanData],
-) -> Result<(), String> {
-    s(root.fill(&WHITE))?;
+) -> Result<()> {
+    drawing(root.fill(&WHITE))?;
     let (title, body) = root.split_vertically(50);
-    s(title.draw_text(
+    drawing(title.draw_text(
         "Allan deviation of synthetic static data (points) and of the model (line); datasheet ARW/VRW at 1 s (▲) and bias-instability floor (dashed, ■ at 1.89 T)",
         &font(19),
         (20, 15),
@@ -79,42 +77,48 @@ fn allan_panels<DB: DrawingBackend>(
                 .min(sensor.floor)
                 / 2.0;
             let y_hi = ys.iter().cloned().fold(0.0, f64::max) * 2.0;
-            let mut chart = s(ChartBuilder::on(area)
-                .caption(
-                    format!("{} — {what} ({})", d.preset.name, sensor.unit),
-                    font(16),
-                )
-                .margin(8)
-                .x_label_area_size(32)
-                .y_label_area_size(62)
-                .build_cartesian_2d((x_lo..x_hi).log_scale(), (y_lo..y_hi).log_scale()))?;
-            s(chart
-                .configure_mesh()
-                .x_desc("cluster time τ (s)")
-                .label_style(font(12))
-                .axis_desc_style(font(13))
-                .x_label_formatter(&log_tick)
-                .y_label_formatter(&|y| format!("{y:.2e}"))
-                .light_line_style(RGBColor(242, 242, 242))
-                .draw())?;
-            s(chart.draw_series(LineSeries::new(
+            let mut chart = drawing(
+                ChartBuilder::on(area)
+                    .caption(
+                        format!("{} — {what} ({})", d.preset.name, sensor.unit),
+                        font(16),
+                    )
+                    .margin(8)
+                    .x_label_area_size(32)
+                    .y_label_area_size(62)
+                    .build_cartesian_2d((x_lo..x_hi).log_scale(), (y_lo..y_hi).log_scale()),
+            )?;
+            drawing(
+                chart
+                    .configure_mesh()
+                    .x_desc("cluster time τ (s)")
+                    .label_style(font(12))
+                    .axis_desc_style(font(13))
+                    .x_label_formatter(&log_tick)
+                    .y_label_formatter(&|y| format!("{y:.2e}"))
+                    .light_line_style(RGBColor(242, 242, 242))
+                    .draw(),
+            )?;
+            drawing(chart.draw_series(LineSeries::new(
                 sensor.model.iter().copied(),
                 RGBColor(31, 119, 180).stroke_width(2),
             )))?;
-            s(chart.draw_series(
-                sensor
-                    .simulated
-                    .iter()
-                    .filter(|p| p.1 > 0.0)
-                    .map(|&p| Circle::new(p, 3, RGBColor(0, 0, 0).filled())),
-            ))?;
+            drawing(
+                chart.draw_series(
+                    sensor
+                        .simulated
+                        .iter()
+                        .filter(|p| p.1 > 0.0)
+                        .map(|&p| Circle::new(p, 3, RGBColor(0, 0, 0).filled())),
+                ),
+            )?;
             let red = RGBColor(214, 39, 40);
-            s(chart.draw_series(std::iter::once(TriangleMarker::new(
+            drawing(chart.draw_series(std::iter::once(TriangleMarker::new(
                 (1.0, sensor.white_at_1s),
                 7,
                 red.filled(),
             ))))?;
-            s(chart.draw_series(DashedLineSeries::new(
+            drawing(chart.draw_series(DashedLineSeries::new(
                 [
                     (sensor.floor_tau_s / 10.0, sensor.floor),
                     (sensor.floor_tau_s * 10.0, sensor.floor),
@@ -123,7 +127,7 @@ fn allan_panels<DB: DrawingBackend>(
                 4,
                 red.stroke_width(1),
             )))?;
-            s(chart.draw_series(std::iter::once(Rectangle::new(
+            drawing(chart.draw_series(std::iter::once(Rectangle::new(
                 [
                     (sensor.floor_tau_s / 1.15, sensor.floor / 1.15),
                     (sensor.floor_tau_s * 1.15, sensor.floor * 1.15),
@@ -132,11 +136,11 @@ fn allan_panels<DB: DrawingBackend>(
             ))))?;
         }
     }
-    s(root.present())
+    drawing(root.present())
 }
 
 /// `allan_presets.{png,svg}`.
-pub fn allan_figure(dir: &Path, data: &[AllanData]) -> Result<Vec<String>, String> {
+pub fn allan_figure(dir: &Path, data: &[AllanData]) -> Result<Vec<String>> {
     let size = (1500, 380 * data.len() as u32 + 50);
     Ok(twice!(dir, "allan_presets", size, allan_panels, data))
 }
@@ -148,14 +152,14 @@ struct PresetPoint {
     coast: Vec<Option<f64>>,
 }
 
-fn points(p: &Parameters, q: &Question) -> Result<Vec<PresetPoint>, String> {
+fn points(p: &Parameters, q: &Question) -> Result<Vec<PresetPoint>> {
     let rows = crate::commands::design::preset_table(p, &q.limits_m, q.risk, q.max_coast_s)?;
     rows.into_iter()
         .map(|(name, coast)| {
             let pr = inscoast::imu_spec::preset(name).expect("preset");
             let mut pp = p.clone();
-            pr.apply(&mut pp).map_err(|e| e.to_string())?;
-            let e = equivalent(&ModelConfig::new(&pp).map_err(|e| e.to_string())?);
+            pr.apply(&mut pp)?;
+            let e = equivalent(&ModelConfig::new(&pp)?);
             Ok(PresetPoint {
                 name,
                 arw: e.gyro_arw_deg_rth,
@@ -171,10 +175,10 @@ fn coast_panels<DB: DrawingBackend>(
     pts: &[PresetPoint],
     alone: &[PresetPoint],
     q: &Question,
-) -> Result<(), String> {
-    s(root.fill(&WHITE))?;
+) -> Result<()> {
+    drawing(root.fill(&WHITE))?;
     let (title, body) = root.split_vertically(50);
-    s(title.draw_text(
+    drawing(title.draw_text(
         &format!(
             "Coast time at risk {:e} (covariance companion) against each preset's gyro terms: ● all sources as configured, ○ initial attitude error 0",
             q.risk
@@ -201,25 +205,29 @@ fn coast_panels<DB: DrawingBackend>(
         let xv = |p: &PresetPoint| if by_bi { p.bi } else { p.arw };
         let x_lo = pts.iter().map(xv).fold(f64::INFINITY, f64::min) / 3.0;
         let x_hi = pts.iter().map(xv).fold(0.0, f64::max) * 3.0;
-        let mut chart = s(ChartBuilder::on(&area)
-            .margin(14)
-            .x_label_area_size(48)
-            .y_label_area_size(60)
-            .build_cartesian_2d((x_lo..x_hi).log_scale(), (t_lo..t_hi).log_scale()))?;
-        s(chart
-            .configure_mesh()
-            .x_desc(if by_bi {
-                "gyro bias instability: Allan floor (°/h, log)"
-            } else {
-                "gyro ARW (°/√h, log)"
-            })
-            .y_desc("coast time (s, log)")
-            .y_label_formatter(&log_tick)
-            .label_style(font(13))
-            .axis_desc_style(font(15))
-            .x_label_formatter(&log_tick)
-            .light_line_style(RGBColor(242, 242, 242))
-            .draw())?;
+        let mut chart = drawing(
+            ChartBuilder::on(&area)
+                .margin(14)
+                .x_label_area_size(48)
+                .y_label_area_size(60)
+                .build_cartesian_2d((x_lo..x_hi).log_scale(), (t_lo..t_hi).log_scale()),
+        )?;
+        drawing(
+            chart
+                .configure_mesh()
+                .x_desc(if by_bi {
+                    "gyro bias instability: Allan floor (°/h, log)"
+                } else {
+                    "gyro ARW (°/√h, log)"
+                })
+                .y_desc("coast time (s, log)")
+                .y_label_formatter(&log_tick)
+                .label_style(font(13))
+                .axis_desc_style(font(15))
+                .x_label_formatter(&log_tick)
+                .light_line_style(RGBColor(242, 242, 242))
+                .draw(),
+        )?;
         for (li, &l) in q.limits_m.iter().enumerate() {
             let c = LIMIT_COLORS[li % LIMIT_COLORS.len()];
             let at = |set: &[PresetPoint]| -> Vec<(f64, f64)> {
@@ -227,33 +235,37 @@ fn coast_panels<DB: DrawingBackend>(
                     .filter_map(|p| p.coast[li].map(|t| (xv(p), t)))
                     .collect()
             };
-            s(chart.draw_series(at(pts).into_iter().map(|p| Circle::new(p, 5, c.filled()))))?
+            drawing(chart.draw_series(at(pts).into_iter().map(|p| Circle::new(p, 5, c.filled()))))?
                 .label(format!("alert limit {l} m"))
                 .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));
-            s(chart.draw_series(
-                at(alone)
-                    .into_iter()
-                    .map(|p| Circle::new(p, 5, c.stroke_width(2))),
-            ))?;
+            drawing(
+                chart.draw_series(
+                    at(alone)
+                        .into_iter()
+                        .map(|p| Circle::new(p, 5, c.stroke_width(2))),
+                ),
+            )?;
         }
         for p in alone {
             if let Some(t) = p.coast[0] {
-                s(chart.draw_series(std::iter::once(Text::new(
+                drawing(chart.draw_series(std::iter::once(Text::new(
                     p.name.to_string(),
                     (xv(p) * 1.08, t * 0.96),
                     font(13),
                 ))))?;
             }
         }
-        s(chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(160, 160, 160))
-            .label_font(font(14))
-            .draw())?;
+        drawing(
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .background_style(WHITE.mix(0.9))
+                .border_style(RGBColor(160, 160, 160))
+                .label_font(font(14))
+                .draw(),
+        )?;
     }
-    s(root.present())
+    drawing(root.present())
 }
 
 /// Trade-space grid: coast time at the first limit for each (ARW, BI) cell.
@@ -277,7 +289,7 @@ fn cell_corr_time_s(arw_deg_rth: f64, floor_dph: f64) -> f64 {
 /// Coast time over a log grid of gyro ARW and bias instability (noise_model = 1; the
 /// accelerometer terms of `p`, or the table's datasheet defaults when `p` uses Table 2; the
 /// other errors of `p`).
-pub fn trade_space(p: &Parameters, q: &Question, n: usize) -> Result<Trade, String> {
+pub fn trade_space(p: &Parameters, q: &Question, n: usize) -> Result<Trade> {
     use rayon::prelude::*;
     let logspace = |lo: f64, hi: f64| -> Vec<f64> {
         (0..n)
@@ -302,26 +314,25 @@ pub fn trade_space(p: &Parameters, q: &Question, n: usize) -> Result<Trade, Stri
             bi.iter()
                 .map(|&b| {
                     let mut c = base.clone();
-                    set(&mut c, "gyro_arw_deg_rth", a).map_err(|e| e.to_string())?;
-                    set(&mut c, "gyro_bias_instability_dph", b).map_err(|e| e.to_string())?;
+                    set(&mut c, "gyro_arw_deg_rth", a)?;
+                    set(&mut c, "gyro_bias_instability_dph", b)?;
                     set(
                         &mut c,
                         "gyro_bias_corr_time_s",
                         cell_corr_time_s(a, b).min(1e6),
-                    )
-                    .map_err(|e| e.to_string())?;
+                    )?;
                     c.bias_instability_convention = 0;
                     match ModelConfig::new(&c) {
                         Ok(cfg) => {
                             coast_time_s(&cfg, q.limits_m[0], q.risk, q.max_coast_s).map(Some)
                         }
                         Err(e) if e.variable == "gyro_bias_instability_dph" => Ok(None),
-                        Err(e) => Err(e.to_string()),
+                        Err(e) => Err(e.into()),
                     }
                 })
-                .collect::<Result<Vec<_>, String>>()
+                .collect::<Result<Vec<_>>>()
         })
-        .collect::<Result<Vec<_>, String>>()?;
+        .collect::<Result<Vec<_>>>()?;
     Ok(Trade { arw, bi, coast })
 }
 
@@ -342,8 +353,8 @@ fn trade_panel<DB: DrawingBackend>(
     tr: &Trade,
     pts: &[PresetPoint],
     q: &Question,
-) -> Result<(), String> {
-    s(root.fill(&WHITE))?;
+) -> Result<()> {
+    drawing(root.fill(&WHITE))?;
     let (main, legend) = root.split_horizontally(root.dim_in_pixel().0 - 170);
     let vals: Vec<f64> = tr
         .coast
@@ -375,7 +386,7 @@ fn trade_panel<DB: DrawingBackend>(
     let color = |b: usize| band_color(b as f64, 0.0, (nb - 1).max(1) as f64);
     let (x0, x1) = (tr.arw[0], *tr.arw.last().unwrap());
     let (y0, y1) = (tr.bi[0], *tr.bi.last().unwrap());
-    let mut chart = s(ChartBuilder::on(&main)
+    let mut chart = drawing(ChartBuilder::on(&main)
         .caption(
             format!(
                 "Coast time within {} m at risk {:e} over gyro ARW and bias instability; initial attitude error 0, accelerometer and the rest as configured",
@@ -396,7 +407,7 @@ fn trade_panel<DB: DrawingBackend>(
                 Some(None) => RGBColor(8, 48, 107),
                 None => RGBColor(200, 200, 200),
             };
-            s(chart.draw_series(std::iter::once(Rectangle::new(
+            drawing(chart.draw_series(std::iter::once(Rectangle::new(
                 [
                     ((a / rx).max(x0), (b / ry).max(y0)),
                     ((a * rx).min(x1), (b * ry).min(y1)),
@@ -405,24 +416,26 @@ fn trade_panel<DB: DrawingBackend>(
             ))))?;
         }
     }
-    s(chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_desc("gyro ARW (°/√h)")
-        .y_desc("gyro bias instability, Allan floor (°/h)")
-        .label_style(font(13))
-        .axis_desc_style(font(15))
-        .x_label_formatter(&log_tick)
-        .y_label_formatter(&log_tick)
-        .draw())?;
+    drawing(
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("gyro ARW (°/√h)")
+            .y_desc("gyro bias instability, Allan floor (°/h)")
+            .label_style(font(13))
+            .axis_desc_style(font(15))
+            .x_label_formatter(&log_tick)
+            .y_label_formatter(&log_tick)
+            .draw(),
+    )?;
     for p in pts {
         if p.arw >= x0 && p.arw <= x1 && p.bi >= y0 && p.bi <= y1 {
-            s(chart.draw_series(std::iter::once(Circle::new(
+            drawing(chart.draw_series(std::iter::once(Circle::new(
                 (p.arw, p.bi),
                 6,
                 RGBColor(214, 39, 40).filled(),
             ))))?;
-            s(chart.draw_series(std::iter::once(Text::new(
+            drawing(chart.draw_series(std::iter::once(Text::new(
                 format!(" {}", p.name),
                 (p.arw, p.bi),
                 font(14),
@@ -430,27 +443,27 @@ fn trade_panel<DB: DrawingBackend>(
         }
     }
     let mut y = 60;
-    s(legend.draw_text("coast time (s)", &font(14), (10, 30)))?;
+    drawing(legend.draw_text("coast time (s)", &font(14), (10, 30)))?;
     for b in 0..nb {
-        s(legend.draw(&Rectangle::new([(10, y), (40, y + 22)], color(b).filled())))?;
-        s(legend.draw_text(
+        drawing(legend.draw(&Rectangle::new([(10, y), (40, y + 22)], color(b).filled())))?;
+        drawing(legend.draw_text(
             &format!("{} – {}", levels[b], levels[b + 1]),
             &font(13),
             (48, y + 4),
         ))?;
         y += 28;
     }
-    s(legend.draw(&Rectangle::new(
+    drawing(legend.draw(&Rectangle::new(
         [(10, y), (40, y + 22)],
         RGBColor(200, 200, 200).filled(),
     )))?;
-    s(legend.draw_text("white noise", &font(13), (48, y)))?;
-    s(legend.draw_text("above floor", &font(13), (48, y + 14)))?;
-    s(root.present())
+    drawing(legend.draw_text("white noise", &font(13), (48, y)))?;
+    drawing(legend.draw_text("above floor", &font(13), (48, y + 14)))?;
+    drawing(root.present())
 }
 
 /// `coast_vs_gyro.{png,svg}` and `trade_space.{png,svg}`.
-pub fn design_figures(dir: &Path, p: &Parameters, q: &Question) -> Result<Vec<String>, String> {
+pub fn design_figures(dir: &Path, p: &Parameters, q: &Question) -> Result<Vec<String>> {
     let pts = points(p, q)?;
     let mut p_alone = p.clone();
     p_alone.init_roll_sigma_deg = 0.0;

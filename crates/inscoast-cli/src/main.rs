@@ -96,7 +96,7 @@ fn main() -> ExitCode {
         Command::Campaign(a) => campaign::run(a),
         Command::Calibrate(a) => calibrate_cmd::run(a),
         Command::Covariance(a) => covariance::run(a),
-        Command::Integrity(a) => integrity::run(*a),
+        Command::Integrity(a) => integrity::run(*a).map_err(anyhow::Error::msg),
         Command::Params => {
             out!("{}", params::table());
             Ok(())
@@ -107,7 +107,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(msg) => {
-            eprintln!("error: {msg}");
+            eprintln!("error: {msg:#}");
             ExitCode::from(1)
         }
     }

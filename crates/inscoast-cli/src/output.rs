@@ -3,6 +3,7 @@
 //! behind. The staging directory is created before any computation, which is also how an
 //! unwritable destination is detected up front.
 
+use anyhow::{Context as _, Result, anyhow};
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -20,11 +21,11 @@ fn tmp_name(base: &str) -> String {
 
 impl Staging {
     /// Prepares to write into `dest` (created if missing; its parent must exist).
-    pub fn new(dest: &Path) -> Result<Self, String> {
+    pub fn new(dest: &Path) -> Result<Self> {
         let shown = dest.display();
         let dest_existed = match fs::metadata(dest) {
             Ok(m) if m.is_dir() => true,
-            Ok(_) => return Err(format!("--out {shown}: exists and is not a directory")),
+            Ok(_) => return Err(anyhow!("--out {shown}: exists and is not a directory")),
             Err(_) => false,
         };
         let tmp = if dest_existed {
@@ -32,7 +33,7 @@ impl Staging {
         } else {
             let name = dest
                 .file_name()
-                .ok_or_else(|| format!("--out {shown}: not a directory name"))?
+                .with_context(|| format!("--out {shown}: not a directory name"))?
                 .to_string_lossy()
                 .into_owned();
             let parent = match dest.parent() {
@@ -41,7 +42,7 @@ impl Staging {
             };
             parent.join(tmp_name(&name))
         };
-        fs::create_dir(&tmp).map_err(|e| format!("--out {shown}: cannot write there ({e})"))?;
+        fs::create_dir(&tmp).map_err(|e| anyhow!("--out {shown}: cannot write there ({e})"))?;
         Ok(Self {
             dest: dest.to_path_buf(),
             tmp,
@@ -56,13 +57,13 @@ impl Staging {
     }
 
     /// Writes one file into the staging directory.
-    pub fn write(&self, name: &str, bytes: &[u8]) -> Result<(), String> {
-        fs::write(self.path(name), bytes).map_err(|e| format!("writing {name}: {e}"))
+    pub fn write(&self, name: &str, bytes: &[u8]) -> Result<()> {
+        fs::write(self.path(name), bytes).with_context(|| format!("writing {name}"))
     }
 
     /// Moves everything into `dest`. Returns the final directory.
-    pub fn commit(mut self) -> Result<PathBuf, String> {
-        let err = |e: std::io::Error| format!("--out {}: {e}", self.dest.display());
+    pub fn commit(mut self) -> Result<PathBuf> {
+        let err = |e: std::io::Error| anyhow!("--out {}: {e}", self.dest.display());
         if self.dest_existed {
             let mut names: Vec<_> = fs::read_dir(&self.tmp)
                 .map_err(err)?
@@ -98,18 +99,18 @@ pub struct StagedFile {
 }
 
 impl StagedFile {
-    pub fn new(dest: &Path, flag: &str) -> Result<Self, String> {
+    pub fn new(dest: &Path, flag: &str) -> Result<Self> {
         let shown = dest.display();
         if dest.is_dir() {
-            return Err(format!("{flag} {shown}: is a directory"));
+            return Err(anyhow!("{flag} {shown}: is a directory"));
         }
         let name = dest
             .file_name()
-            .ok_or_else(|| format!("{flag} {shown}: not a file name"))?
+            .with_context(|| format!("{flag} {shown}: not a file name"))?
             .to_string_lossy()
             .into_owned();
         let tmp = dest.with_file_name(tmp_name(&name));
-        fs::File::create(&tmp).map_err(|e| format!("{flag} {shown}: cannot write there ({e})"))?;
+        fs::File::create(&tmp).map_err(|e| anyhow!("{flag} {shown}: cannot write there ({e})"))?;
         Ok(Self {
             dest: dest.to_path_buf(),
             tmp,
@@ -117,10 +118,10 @@ impl StagedFile {
         })
     }
 
-    pub fn commit(mut self, bytes: &[u8]) -> Result<(), String> {
+    pub fn commit(mut self, bytes: &[u8]) -> Result<()> {
         let shown = self.dest.display().to_string();
-        fs::write(&self.tmp, bytes).map_err(|e| format!("{shown}: {e}"))?;
-        fs::rename(&self.tmp, &self.dest).map_err(|e| format!("{shown}: {e}"))?;
+        fs::write(&self.tmp, bytes).with_context(|| shown.clone())?;
+        fs::rename(&self.tmp, &self.dest).with_context(|| shown.clone())?;
         self.done = true;
         Ok(())
     }

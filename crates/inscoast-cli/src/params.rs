@@ -2,46 +2,46 @@
 //! source selections. Names, units and ranges all come from `model_description`; this
 //! module keeps no list of its own.
 
+use anyhow::{Context as _, Result, anyhow};
 use inscoast::campaign::Scenario;
 use inscoast::{Parameters, Source, SourceSet};
 use model_description::{Causality, VARIABLES, by_name, parse_value};
 
 /// Applies `name=value` assignments, in order, to `p`. The error names the parameter, the
 /// value and the rule.
-pub fn apply(p: &mut Parameters, sets: &[String]) -> Result<(), String> {
+pub fn apply(p: &mut Parameters, sets: &[String]) -> Result<()> {
     for s in sets {
-        let (name, text) = s.split_once('=').ok_or_else(|| {
+        let (name, text) = s.split_once('=').with_context(|| {
             format!("--set {s:?}: expected name=value (e.g. --set gyro_gm_tau_s=3)")
         })?;
         let name = name.trim();
-        let var = by_name(name).ok_or_else(|| {
+        let var = by_name(name).with_context(|| {
             format!("--set {name}: no parameter of that name (`inscoast params` lists them)")
         })?;
         if var.causality != Causality::Parameter {
-            return Err(format!(
+            return Err(anyhow!(
                 "--set {name}: is an {}, not a parameter",
                 format!("{:?}", var.causality).to_lowercase()
             ));
         }
         if name == "run_index" {
-            return Err(
+            return Err(anyhow!(
                 "--set run_index: the campaign sets the run index of each run itself (0..runs)"
-                    .into(),
-            );
+            ));
         }
-        let value = parse_value(var, text).map_err(|e| e.to_string())?;
-        p.set(name, value).map_err(|e| e.to_string())?;
+        let value = parse_value(var, text)?;
+        p.set(name, value)?;
     }
     Ok(())
 }
 
 /// Parses a comma-separated list of scenario names (`gyros`, `accelerometers`, …) or source
 /// names (`gyro_white`, …) into the union of their sources and the joined names.
-fn source_list(flag: &str, list: &str) -> Result<(SourceSet, Vec<String>), String> {
+fn source_list(flag: &str, list: &str) -> Result<(SourceSet, Vec<String>)> {
     let mut set = SourceSet::NONE;
     let mut names = Vec::new();
     for item in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
-        let sc = Scenario::by_name(item).ok_or_else(|| {
+        let sc = Scenario::by_name(item).with_context(|| {
             let mut known: Vec<String> = Scenario::study().into_iter().map(|s| s.name).collect();
             for s in Source::ALL {
                 if !known.iter().any(|k| k == s.name()) {
@@ -57,13 +57,13 @@ fn source_list(flag: &str, list: &str) -> Result<(SourceSet, Vec<String>), Strin
         names.push(sc.name);
     }
     if names.is_empty() {
-        return Err(format!("{flag}: empty list of sources"));
+        return Err(anyhow!("{flag}: empty list of sources"));
     }
     Ok((set, names))
 }
 
 /// The sources of `inscoast campaign`: `--only` (default: every source) minus `--off`.
-pub fn selection(only: Option<&str>, off: Option<&str>) -> Result<Scenario, String> {
+pub fn selection(only: Option<&str>, off: Option<&str>) -> Result<Scenario> {
     let (mut set, mut name) = match only {
         None => (SourceSet::ALL, "all".to_string()),
         Some(list) => {

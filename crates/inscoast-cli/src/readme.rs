@@ -6,6 +6,7 @@
 use crate::calibrate::{Fit, TAU_MAX_S, TAU_MIN_S};
 use crate::report::{ScenarioResult, rms_3d};
 use crate::study;
+use anyhow::{Context as _, Result};
 use inscoast::Parameters;
 use inscoast::campaign::{Axis, Component};
 use model_description::replace_block;
@@ -16,23 +17,23 @@ use std::path::Path;
 const FITTED: [&str; 2] = ["gyros", "accelerometers"];
 
 /// Fails unless `file` is readable and has block `name` (checked before any work).
-pub fn check_markers(file: &Path, name: &str) -> Result<(), String> {
+pub fn check_markers(file: &Path, name: &str) -> Result<()> {
     let shown = file.display();
-    let text = std::fs::read_to_string(file).map_err(|e| format!("--readme {shown}: {e}"))?;
-    replace_block(&text, name, "").map(|_| ()).ok_or_else(|| {
+    let text = std::fs::read_to_string(file).with_context(|| format!("--readme {shown}"))?;
+    replace_block(&text, name, "").map(|_| ()).with_context(|| {
         format!("--readme {shown}: no <!-- {name}:begin --> … <!-- {name}:end --> markers")
     })
 }
 
 /// Rewrites block `name` of `file` (a no-op when it is already `body`).
-pub fn write_block(file: &Path, name: &str, body: &str) -> Result<(), String> {
+pub fn write_block(file: &Path, name: &str, body: &str) -> Result<()> {
     let shown = file.display();
-    let text = std::fs::read_to_string(file).map_err(|e| format!("--readme {shown}: {e}"))?;
-    let new = replace_block(&text, name, body).ok_or_else(|| {
+    let text = std::fs::read_to_string(file).with_context(|| format!("--readme {shown}"))?;
+    let new = replace_block(&text, name, body).with_context(|| {
         format!("--readme {shown}: no <!-- {name}:begin --> … <!-- {name}:end --> markers")
     })?;
     if new != text {
-        std::fs::write(file, new).map_err(|e| format!("--readme {shown}: {e}"))?;
+        std::fs::write(file, new).with_context(|| format!("--readme {shown}"))?;
     }
     Ok(())
 }

@@ -2,6 +2,7 @@
 
 use crate::report::ScenarioResult;
 use crate::{params, report, study};
+use anyhow::{Context as _, Result};
 use inscoast::Parameters;
 use serde_json::json;
 
@@ -11,9 +12,9 @@ pub fn to_json(
     results: &[ScenarioResult],
     elapsed_s: f64,
     threads: usize,
-) -> Result<Vec<u8>, String> {
+) -> Result<Vec<u8>> {
     let r0 = &results[0];
-    let simd = inscoast::simd::process_path().map_err(|e| e.to_string())?;
+    let simd = inscoast::simd::process_path()?;
     let doc = json!({
         "tool": format!("inscoast {}", env!("CARGO_PKG_VERSION")),
         "command": command,
@@ -30,5 +31,5 @@ pub fn to_json(
         "parameters": params::as_json(p),
         "scenarios": results.iter().map(ScenarioResult::summary).collect::<Vec<_>>(),
     });
-    serde_json::to_vec_pretty(&doc).map_err(|e| format!("summary.json: {e}"))
+    serde_json::to_vec_pretty(&doc).context("summary.json")
 }

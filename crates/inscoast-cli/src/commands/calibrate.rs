@@ -4,6 +4,7 @@
 use super::{Common, base_parameters, pool, runs_parser};
 use crate::output::StagedFile;
 use crate::{calibrate, readme, study};
+use anyhow::{Result, anyhow};
 use clap::Args;
 use serde_json::json;
 use std::path::PathBuf;
@@ -25,16 +26,16 @@ pub struct CalibrateArgs {
     pub common: Common,
 }
 
-pub fn run(a: CalibrateArgs) -> Result<(), String> {
+pub fn run(a: CalibrateArgs) -> Result<()> {
     let p = base_parameters(&a.common)?;
     if p.noise_model != 0 {
-        return Err(format!(
+        return Err(anyhow!(
             "noise_model = {}: calibrate fits the Table 2 time constants, which the datasheet noise model does not use",
             p.noise_model
         ));
     }
     // Checked before the campaigns start.
-    inscoast::ModelConfig::new(&p).map_err(|e| e.to_string())?;
+    inscoast::ModelConfig::new(&p)?;
     let json_file = a
         .json
         .as_deref()
@@ -45,7 +46,7 @@ pub fn run(a: CalibrateArgs) -> Result<(), String> {
     }
     let pool = pool(&a.common)?;
     let t0 = Instant::now();
-    let fits = pool.install(|| -> Result<Vec<_>, String> {
+    let fits = pool.install(|| -> Result<Vec<_>> {
         Ok(vec![
             calibrate::fit(&p, "gyro_gm_tau_s", "gyros", a.runs)?,
             calibrate::fit(&p, "accel_gm_tau_s", "accelerometers", a.runs)?,
@@ -72,7 +73,7 @@ pub fn run(a: CalibrateArgs) -> Result<(), String> {
             "noise_reading": {"gm_convention": p.gm_convention, "white_convention": p.white_convention, "imu_rate_hz": p.imu_rate_hz, "gm_start_steady": p.gm_start_steady},
             "fits": fits,
         });
-        f.commit(&serde_json::to_vec_pretty(&doc).map_err(|e| e.to_string())?)?;
+        f.commit(&serde_json::to_vec_pretty(&doc)?)?;
     }
     Ok(())
 }

@@ -8,6 +8,7 @@ use super::{
 };
 use crate::output::{StagedFile, Staging};
 use crate::{params, report, study, summary};
+use anyhow::{Result, anyhow};
 use clap::Args;
 use serde_json::json;
 use std::path::PathBuf;
@@ -43,13 +44,13 @@ pub struct CampaignArgs {
     pub common: Common,
 }
 
-pub fn run(a: CampaignArgs) -> Result<(), String> {
+pub fn run(a: CampaignArgs) -> Result<()> {
     let p = base_parameters(&a.common)?;
     let scenario = params::selection(a.only.as_deref(), a.off.as_deref())?;
     let mut sp = spec(a.runs, a.duration_s, a.output_interval_s);
     if a.dump_final.is_some() {
         if a.runs > MAX_RECORDED_FINALS {
-            return Err(format!(
+            return Err(anyhow!(
                 "--dump-final keeps one entry per run: at most {MAX_RECORDED_FINALS} runs (got --runs {})",
                 a.runs
             ));
@@ -111,7 +112,7 @@ pub fn run(a: CampaignArgs) -> Result<(), String> {
             "set": a.common.set,
             "runs": runs,
         });
-        f.commit(&serde_json::to_vec_pretty(&doc).map_err(|e| e.to_string())?)?;
+        f.commit(&serde_json::to_vec_pretty(&doc)?)?;
     }
     if let Some(st) = staging {
         st.write(

@@ -5,6 +5,7 @@
 
 use super::{Common, base_parameters, seconds_parser};
 use crate::{params, study};
+use anyhow::{Result, anyhow};
 use clap::Args;
 use inscoast::ModelConfig;
 use inscoast::campaign::Scenario;
@@ -17,14 +18,14 @@ const MAX_ROWS: f64 = 100_000.0;
 
 /// Output times 0, Δ, 2Δ, …, T (the last one exactly T); refused beyond the companion's
 /// horizon or [`MAX_ROWS`] rows.
-pub fn times(duration_s: f64, interval_s: f64) -> Result<Vec<f64>, String> {
+pub fn times(duration_s: f64, interval_s: f64) -> Result<Vec<f64>> {
     if duration_s > HORIZON_S {
-        return Err(format!(
+        return Err(anyhow!(
             "--duration-s {duration_s}: must be at most {HORIZON_S} s, the covariance companion's horizon (its linearised variance overflows beyond about 55 h)"
         ));
     }
     if duration_s / interval_s > MAX_ROWS {
-        return Err(format!(
+        return Err(anyhow!(
             "--interval-s {interval_s}: gives more than {MAX_ROWS} rows over {duration_s} s; use at least {} s",
             duration_s / MAX_ROWS
         ));
@@ -84,8 +85,8 @@ fn header(first: &str) -> String {
 }
 
 /// The printed report: totals at every time, then each source alone at the final time.
-pub fn report(cfg: &ModelConfig, scenario: &Scenario, times_s: &[f64]) -> Result<String, String> {
-    let pred = predict(cfg, times_s, scenario.sources).map_err(|e| e.to_string())?;
+pub fn report(cfg: &ModelConfig, scenario: &Scenario, times_s: &[f64]) -> Result<String> {
+    let pred = predict(cfg, times_s, scenario.sources)?;
     let mut o = String::new();
     let names: Vec<&str> = pred.sources.iter().map(|s| s.name()).collect();
     let _ = writeln!(
@@ -139,10 +140,10 @@ pub struct CovarianceArgs {
     pub common: Common,
 }
 
-pub fn run(a: CovarianceArgs) -> Result<(), String> {
+pub fn run(a: CovarianceArgs) -> Result<()> {
     let p = base_parameters(&a.common)?;
     let scenario = params::selection(a.only.as_deref(), a.off.as_deref())?;
-    let cfg = scenario_config(&p, &scenario).map_err(|e| e.to_string())?;
+    let cfg = scenario_config(&p, &scenario)?;
     let times = times(a.duration_s, a.interval_s)?;
     out!("{}", report(&cfg, &scenario, &times)?);
     Ok(())

@@ -4,6 +4,7 @@
 use super::imu;
 use crate::design::{Group, MonteCarlo, RiskEstimator, Scale, coast_time_s, largest_scale, scaled};
 use crate::study;
+use anyhow::{Result, anyhow};
 use inscoast::imu_spec::PRESETS;
 use inscoast::{ModelConfig, Parameters};
 use std::fmt::Write as _;
@@ -25,14 +26,14 @@ pub fn preset_table(
     limits_m: &[f64],
     risk: f64,
     max_s: f64,
-) -> Result<Vec<PresetRow>, String> {
+) -> Result<Vec<PresetRow>> {
     use rayon::prelude::*;
     PRESETS
         .par_iter()
         .map(|pr| {
             let mut p = base.clone();
-            pr.apply(&mut p).map_err(|e| e.to_string())?;
-            let cfg = ModelConfig::new(&p).map_err(|e| format!("preset {}: {e}", pr.name))?;
+            pr.apply(&mut p)?;
+            let cfg = ModelConfig::new(&p).map_err(|e| anyhow!("preset {}: {e}", pr.name))?;
             let ts = limits_m
                 .iter()
                 .map(|&l| coast_time_s(&cfg, l, risk, max_s))
@@ -48,7 +49,7 @@ pub fn preset_table_markdown(
     limits_m: &[f64],
     risk: f64,
     max_s: f64,
-) -> Result<String, String> {
+) -> Result<String> {
     let rows = preset_table(base, limits_m, risk, max_s)?;
     let mut o = String::new();
     let _ = write!(o, "| preset | grade | gyro ARW (°/√h) | gyro BI (°/h) |");
@@ -60,8 +61,8 @@ pub fn preset_table_markdown(
     for (name, ts) in rows {
         let pr = inscoast::imu_spec::preset(name).expect("preset");
         let mut p = base.clone();
-        pr.apply(&mut p).map_err(|e| e.to_string())?;
-        let cfg = ModelConfig::new(&p).map_err(|e| e.to_string())?;
+        pr.apply(&mut p)?;
+        let cfg = ModelConfig::new(&p)?;
         let e = imu::equivalent(&cfg);
         let _ = write!(
             o,
@@ -111,8 +112,8 @@ pub fn group_answer(
     risk: f64,
     k_max: f64,
     estimator: &dyn RiskEstimator,
-) -> Result<GroupAnswer, String> {
-    let cfg = ModelConfig::new(p).map_err(|e| e.to_string())?;
+) -> Result<GroupAnswer> {
+    let cfg = ModelConfig::new(p)?;
     let scale = largest_scale(&cfg, group, limit_m, coast_s, risk, k_max)?;
     let mut o = String::new();
     let _ = writeln!(
@@ -134,7 +135,7 @@ pub fn group_answer(
         }
         Scale::Found { k, p: pk } => {
             let q = scaled(p, group, *k)?;
-            let qcfg = Arc::new(ModelConfig::new(&q).map_err(|e| e.to_string())?);
+            let qcfg = Arc::new(ModelConfig::new(&q)?);
             let _ = writeln!(o, "  covariance companion: k = {k:.4}, P = {pk:.3e}");
             if group != Group::InitialAttitude {
                 let e = imu::equivalent(&qcfg);
@@ -171,11 +172,7 @@ pub fn group_answer(
 }
 
 /// The whole report of `inscoast design`.
-pub fn report(
-    p: &Parameters,
-    q: &Question,
-    estimator: &dyn RiskEstimator,
-) -> Result<String, String> {
+pub fn report(p: &Parameters, q: &Question, estimator: &dyn RiskEstimator) -> Result<String> {
     let mut o = String::new();
     let _ = writeln!(
         o,
@@ -188,7 +185,7 @@ pub fn report(
     if let (Some(t), Some(g)) = (q.coast_s, q.group) {
         for &l in &q.limits_m {
             let _ = writeln!(o);
-            let cfg = ModelConfig::new(p).map_err(|e| e.to_string())?;
+            let cfg = ModelConfig::new(p)?;
             let now = coast_time_s(&cfg, l, q.risk, q.max_coast_s)?;
             let _ = writeln!(
                 o,
@@ -203,7 +200,7 @@ pub fn report(
     Ok(o)
 }
 
-fn out_table(o: &mut String, p: &Parameters, q: &Question) -> Result<(), String> {
+fn out_table(o: &mut String, p: &Parameters, q: &Question) -> Result<()> {
     o.push_str(&preset_table_markdown(
         p,
         &q.limits_m,
@@ -276,17 +273,19 @@ pub struct DesignArgs {
 }
 
 /// Runs `inscoast design`; returns the text to print.
-pub fn run(a: DesignArgs) -> Result<String, String> {
+pub fn run(a: DesignArgs) -> Result<String> {
     let limits = if a.limit_m.is_empty() {
         default_limits()
     } else {
         a.limit_m
     };
     if a.group.is_some() != a.coast_s.is_some() {
-        return Err("--coast-s and --group go together (the inverse question needs both)".into());
+        return Err(anyhow!(
+            "--coast-s and --group go together (the inverse question needs both)"
+        ));
     }
     let p = super::base_parameters(&a.common)?;
-    ModelConfig::new(&p).map_err(|e| e.to_string())?;
+    ModelConfig::new(&p)?;
     let staging = a
         .out
         .as_deref()

@@ -3,6 +3,7 @@
 //! deviation of synthetic static data from the model per preset, with the datasheet values
 //! marked. `--imu NAME` (every command) applies a preset before any `--set`.
 
+use anyhow::{Context as _, Result};
 use inscoast::imu_spec::{
     self, BiasConvention, PRESETS, Preset, Processes, Provenance, gm_peak, preset, preset_names,
 };
@@ -10,14 +11,14 @@ use inscoast::{ModelConfig, Parameters};
 use std::fmt::Write as _;
 
 /// Applies the preset `name` to `p`; the error lists the known names.
-pub fn apply(name: &str, p: &mut Parameters) -> Result<(), String> {
-    let pr = preset(name).ok_or_else(|| {
+pub fn apply(name: &str, p: &mut Parameters) -> Result<()> {
+    let pr = preset(name).with_context(|| {
         format!(
             "--imu {name}: no such IMU preset (known: {}; `inscoast imu list` shows them)",
             preset_names().join(", ")
         )
     })?;
-    pr.apply(p).map_err(|e| format!("--imu {name}: {e}"))
+    pr.apply(p).with_context(|| format!("--imu {name}"))
 }
 
 fn mark(p: Provenance) -> &'static str {
@@ -61,7 +62,7 @@ pub fn equivalent(cfg: &ModelConfig) -> Equivalent {
 }
 
 /// `inscoast imu list`: the preset table and the sources of its numbers.
-pub fn list() -> Result<String, String> {
+pub fn list() -> Result<String> {
     let mut o = String::new();
     let _ = writeln!(
         o,
@@ -100,7 +101,7 @@ pub fn list() -> Result<String, String> {
                 );
             }
             None => {
-                let cfg = ModelConfig::new(&p).map_err(|e| e.to_string())?;
+                let cfg = ModelConfig::new(&p)?;
                 let e = equivalent(&cfg);
                 let _ = writeln!(
                     o,
@@ -159,7 +160,7 @@ pub fn list() -> Result<String, String> {
     );
     let _ = writeln!(o, "|---|---|---|---|---|---|---|");
     for pr in PRESETS {
-        let cfg = ModelConfig::new(&pr.parameters()).map_err(|e| e.to_string())?;
+        let cfg = ModelConfig::new(&pr.parameters())?;
         let (g, a) = imu_spec::processes_of(&cfg);
         let _ = writeln!(
             o,
@@ -218,15 +219,15 @@ pub struct AllanSensor {
 
 /// Simulates and evaluates the Allan deviation of every preset (static, x axis, four
 /// replicate series per rate).
-pub fn allan_data() -> Result<Vec<AllanData>, String> {
+pub fn allan_data() -> Result<Vec<AllanData>> {
     use rayon::prelude::*;
     PRESETS
         .par_iter()
         .map(|pr| {
             let p = pr.parameters();
-            let cfg0 = ModelConfig::new(&p).map_err(|e| e.to_string())?;
+            let cfg0 = ModelConfig::new(&p)?;
             let (gp, ap) = imu_spec::processes_of(&cfg0);
-            let mk = |gyro: bool| -> Result<AllanSensor, String> {
+            let mk = |gyro: bool| -> Result<AllanSensor> {
                 let (proc_, scale, unit) = if gyro {
                     (gp, 3600.0 / DEG, "°/h")
                 } else {
@@ -246,7 +247,7 @@ pub fn allan_data() -> Result<Vec<AllanData>, String> {
                     let mut q = p.clone();
                     q.imu_rate_hz = rate;
                     q.gm_start_steady = true;
-                    let cfg = ModelConfig::new(&q).map_err(|e| e.to_string())?;
+                    let cfg = ModelConfig::new(&q)?;
                     let n = 100_000;
                     let ys: Vec<Vec<f64>> = (0..4).map(|r| series(&cfg, gyro, r, n)).collect();
                     for i in 0..=30 {
@@ -331,7 +332,7 @@ pub enum ImuCommand {
 }
 
 /// Runs `inscoast imu`; returns the text to print.
-pub fn run(a: ImuArgs) -> Result<String, String> {
+pub fn run(a: ImuArgs) -> Result<String> {
     match a.what {
         ImuCommand::List => list(),
         ImuCommand::Allan { out } => {

@@ -406,8 +406,9 @@ fn fmt_p(p: f64) -> String {
 }
 
 pub fn run(a: IntegrityArgs) -> Result<(), String> {
-    let p = base_parameters(&a.common)?;
-    let scenario = params::selection(a.only.as_deref(), a.off.as_deref())?;
+    let p = base_parameters(&a.common).map_err(|e| format!("{e:#}"))?;
+    let scenario =
+        params::selection(a.only.as_deref(), a.off.as_deref()).map_err(|e| format!("{e:#}"))?;
     let cfg = scenario_config(&p, &scenario).map_err(|e| e.to_string())?;
     let h_limits = parse_list("--limit-m", &a.limit_m, true)?;
     let v_limits = parse_list("--vertical-limit-m", &a.vertical_limit_m, true)?;
@@ -441,10 +442,15 @@ pub fn run(a: IntegrityArgs) -> Result<(), String> {
     }
     let figures = a.out.is_some() && !a.no_figures && !a.readme_table;
     if figures {
-        crate::figures::init_font()?;
+        crate::figures::init_font().map_err(|e| format!("{e:#}"))?;
     }
-    let staging = a.out.as_deref().map(Staging::new).transpose()?;
-    let pool = pool(&a.common)?;
+    let staging = a
+        .out
+        .as_deref()
+        .map(Staging::new)
+        .transpose()
+        .map_err(|e| format!("{e:#}"))?;
+    let pool = pool(&a.common).map_err(|e| format!("{e:#}"))?;
     let t0 = Instant::now();
     let last = *samples.last().expect("checked");
     let lin = Linearisation::new(&cfg, last).map_err(|e| e.to_string())?;
@@ -574,12 +580,15 @@ pub fn run(a: IntegrityArgs) -> Result<(), String> {
     }
     if let Some(st) = staging {
         let bytes = serde_json::to_vec_pretty(&doc).map_err(|e| format!("integrity.json: {e}"))?;
-        st.write("integrity.json", &bytes)?;
+        st.write("integrity.json", &bytes)
+            .map_err(|e| format!("{e:#}"))?;
         let mut n = 1;
         if figures {
-            n += crate::integrity_figures::draw(&st.path(""), &doc)?.len();
+            n += crate::integrity_figures::draw(&st.path(""), &doc)
+                .map_err(|e| format!("{e:#}"))?
+                .len();
         }
-        let dir = st.commit()?;
+        let dir = st.commit().map_err(|e| format!("{e:#}"))?;
         say(&format!("\nwrote {n} files to {}\n", dir.display()));
     }
     Ok(())

@@ -11,6 +11,7 @@ pub mod reproduce;
 
 use crate::report::ScenarioResult;
 use crate::{params, study};
+use anyhow::{Context as _, Result, anyhow};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use inscoast::campaign::{CampaignSpec, Scenario, run_campaign, scenario_config};
@@ -62,7 +63,7 @@ pub struct Common {
     pub imu: Option<String>,
 }
 
-pub fn base_parameters(c: &Common) -> Result<Parameters, String> {
+pub fn base_parameters(c: &Common) -> Result<Parameters> {
     let mut p = Parameters::default();
     if let Some(name) = &c.imu {
         imu::apply(name, &mut p)?;
@@ -70,19 +71,18 @@ pub fn base_parameters(c: &Common) -> Result<Parameters, String> {
     params::apply(&mut p, &c.set)?;
     if let Some(s) = c.seed {
         let s =
-            i32::try_from(s).map_err(|_| format!("--seed {s}: must be at most {}", i32::MAX))?;
-        p.set("seed", Value::Integer(s))
-            .map_err(|e| e.to_string())?;
+            i32::try_from(s).map_err(|_| anyhow!("--seed {s}: must be at most {}", i32::MAX))?;
+        p.set("seed", Value::Integer(s))?;
     }
     Ok(p)
 }
 
-pub fn pool(c: &Common) -> Result<rayon::ThreadPool, String> {
+pub fn pool(c: &Common) -> Result<rayon::ThreadPool> {
     let mut b = rayon::ThreadPoolBuilder::new();
     if let Some(n) = c.threads {
         b = b.num_threads(n);
     }
-    b.build().map_err(|e| format!("--threads: {e}"))
+    b.build().context("--threads")
 }
 
 pub fn progress(total: u64) -> ProgressBar {
@@ -111,11 +111,11 @@ pub fn run_scenarios(
     scenarios: Vec<Scenario>,
     spec: &CampaignSpec,
     pool: &rayon::ThreadPool,
-) -> Result<Vec<ScenarioResult>, String> {
+) -> Result<Vec<ScenarioResult>> {
     // Every configuration is checked before the first run.
     let cfgs = scenarios
         .iter()
-        .map(|s| scenario_config(p, s).map_err(|e| e.to_string()))
+        .map(|s| scenario_config(p, s))
         .collect::<Result<Vec<_>, _>>()?;
     let pb = progress(spec.runs * scenarios.len() as u64);
     let mut out = Vec::new();
@@ -125,9 +125,9 @@ pub fn run_scenarios(
             .install(|| run_campaign(&cfg, spec, &|k| pb.inc(k)))
             .map_err(|e| match p.likely_culprit() {
                 Some(c) if e.rule.starts_with("must be finite") => {
-                    format!("{e}; likely parameter: {c}")
+                    anyhow!("{e}; likely parameter: {c}")
                 }
-                _ => e.to_string(),
+                _ => e.into(),
             })?;
         out.push(ScenarioResult {
             scenario,

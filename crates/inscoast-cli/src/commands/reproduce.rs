@@ -7,6 +7,7 @@ use super::{
 };
 use crate::output::Staging;
 use crate::{figures, readme, report, study, summary};
+use anyhow::Result;
 use clap::Args;
 use inscoast::campaign::Scenario;
 use std::path::PathBuf;
@@ -38,7 +39,7 @@ pub struct ReproduceArgs {
     pub common: Common,
 }
 
-pub fn run(a: ReproduceArgs) -> Result<(), String> {
+pub fn run(a: ReproduceArgs) -> Result<()> {
     let p = base_parameters(&a.common)?;
     let mut sp = spec(a.runs, a.duration_s, a.output_interval_s);
     let figures = a.out.is_some() && !a.no_figures;
