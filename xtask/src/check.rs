@@ -10,6 +10,7 @@
 //! with runs bindgen at build time, and with the wheel (`LIBCLANG_PATH`) and gcc's builtin
 //! headers (`BINDGEN_EXTRA_CLANG_ARGS`) it needs no system libclang, no root and no apt.
 
+use anyhow::{Context as _, Result, anyhow};
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -36,7 +37,7 @@ const SEED: i32 = 7;
 /// only admits a master that rounds on output.
 const TOLERANCE: f64 = 1e-12;
 
-pub fn test() -> Result<(), String> {
+pub fn test() -> Result<()> {
     let mut clock = Clock::default();
     preflight()?;
     let venv = clock.time("python venv (masters, libclang wheel)", venv)?;
@@ -92,11 +93,7 @@ pub(crate) struct Clock {
 }
 
 impl Clock {
-    pub(crate) fn time<T>(
-        &mut self,
-        step: &str,
-        f: impl FnOnce() -> Result<T, String>,
-    ) -> Result<T, String> {
+    pub(crate) fn time<T>(&mut self, step: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
         let start = std::time::Instant::now();
         let r = f();
         self.steps
@@ -117,7 +114,7 @@ impl Clock {
 
 /// What the test command needs from the system, checked before any build starts; each
 /// missing piece is one line saying what and how.
-fn preflight() -> Result<(), String> {
+fn preflight() -> Result<()> {
     let ok = |cmd: &mut Command| cmd.output().map(|o| o.status.success()).unwrap_or(false);
     let mut missing = Vec::new();
     if !ok(Command::new("python3").args(["-c", "import venv, ensurepip"])) {
@@ -135,7 +132,7 @@ fn preflight() -> Result<(), String> {
     if missing.is_empty() {
         Ok(())
     } else {
-        Err(format!("cargo xtask test needs {}", missing.join("; and ")))
+        Err(anyhow!("cargo xtask test needs {}", missing.join("; and ")))
     }
 }
 
@@ -151,7 +148,7 @@ fn gcc_include_dir() -> Option<PathBuf> {
 
 /// What the `fmi` crate's bindgen (a dev-dependency of the tests) needs: the libclang of the
 /// PyPI wheel in the venv, and gcc's builtin headers. A `LIBCLANG_PATH` already set is kept.
-fn bindgen_env(venv_bin: &Path) -> Result<Vec<(String, String)>, String> {
+fn bindgen_env(venv_bin: &Path) -> Result<Vec<(String, String)>> {
     let mut env = Vec::new();
     if std::env::var_os("LIBCLANG_PATH").is_none() {
         let o = capture(Command::new(venv_bin.join("python")).args([
@@ -160,7 +157,7 @@ fn bindgen_env(venv_bin: &Path) -> Result<Vec<(String, String)>, String> {
         ]))?;
         let dir = String::from_utf8_lossy(&o.stdout).trim().to_string();
         if !o.status.success() || !Path::new(&dir).join("libclang.so").exists() {
-            return Err(format!(
+            return Err(anyhow!(
                 "the libclang wheel in {} has no clang/native/libclang.so:\n{}",
                 venv_bin.display(),
                 text(&o)
@@ -168,7 +165,7 @@ fn bindgen_env(venv_bin: &Path) -> Result<Vec<(String, String)>, String> {
         }
         env.push(("LIBCLANG_PATH".to_string(), dir));
     }
-    let include = gcc_include_dir().ok_or("gcc's include folder not found")?;
+    let include = gcc_include_dir().context("gcc's include folder not found")?;
     let extra = match std::env::var("BINDGEN_EXTRA_CLANG_ARGS") {
         Ok(prev) if !prev.is_empty() => format!("{prev} -I{}", include.display()),
         _ => format!("-I{}", include.display()),
@@ -178,10 +175,10 @@ fn bindgen_env(venv_bin: &Path) -> Result<Vec<(String, String)>, String> {
 }
 
 /// `cargo xtask masters`: the external checks on the FMU `cargo xtask fmu` made.
-pub fn masters() -> Result<(), String> {
+pub fn masters() -> Result<()> {
     let fmu = crate::fmu_path();
     if !fmu.exists() {
-        return Err(format!(
+        return Err(anyhow!(
             "{} is missing: run `cargo xtask fmu` first",
             fmu.display()
         ));
@@ -196,24 +193,24 @@ fn banner(title: &str) {
 }
 
 /// Runs a command with inherited output; an error names it.
-fn run(title: &str, cmd: &mut Command) -> Result<(), String> {
+fn run(title: &str, cmd: &mut Command) -> Result<()> {
     banner(title);
     let status = cmd
         .current_dir(root())
         .status()
-        .map_err(|e| format!("{title}: cannot start: {e}"))?;
+        .with_context(|| format!("{title}: cannot start"))?;
     if status.success() {
         Ok(())
     } else {
-        Err(format!("{title} FAILED ({status})"))
+        Err(anyhow!("{title} FAILED ({status})"))
     }
 }
 
 /// Runs a command capturing its output; `Err` with both streams if it fails to start.
-fn capture(cmd: &mut Command) -> Result<Output, String> {
+fn capture(cmd: &mut Command) -> Result<Output> {
     cmd.current_dir(root())
         .output()
-        .map_err(|e| format!("cannot start {:?}: {e}", cmd.get_program()))
+        .map_err(|e| anyhow!("cannot start {:?}: {e}", cmd.get_program()))
 }
 
 fn text(o: &Output) -> String {
@@ -225,7 +222,7 @@ fn text(o: &Output) -> String {
 }
 
 /// `target/venv`, created and filled on first use; reused while the requirements match.
-fn venv() -> Result<PathBuf, String> {
+fn venv() -> Result<PathBuf> {
     let dir = target_dir().join("venv");
     let bin = dir.join("bin");
     let marker = dir.join("inscoast-requirements.txt");
@@ -237,7 +234,7 @@ fn venv() -> Result<PathBuf, String> {
         println!("creating {}", dir.display());
         let o = capture(Command::new("python3").args(["-m", "venv"]).arg(&dir))?;
         if !o.status.success() {
-            return Err(format!(
+            return Err(anyhow!(
                 "python3 -m venv {} failed (is python3-venv installed?):\n{}",
                 dir.display(),
                 text(&o)
@@ -254,14 +251,14 @@ fn venv() -> Result<PathBuf, String> {
         .args(REQUIREMENTS)
         .env("PIP_NO_INPUT", "1")
         .status()
-        .map_err(|e| format!("cannot run pip: {e}"))?;
+        .context("cannot run pip")?;
     if !status.success() {
-        return Err(format!(
+        return Err(anyhow!(
             "pip install into {} failed ({status})",
             dir.display()
         ));
     }
-    fs::write(&marker, wanted).map_err(|e| format!("cannot write {}: {e}", marker.display()))?;
+    fs::write(&marker, wanted).map_err(|e| anyhow!("cannot write {}: {e}", marker.display()))?;
     Ok(bin)
 }
 
@@ -273,7 +270,7 @@ struct Tally<'a> {
 }
 
 impl Tally<'_> {
-    fn check(&mut self, name: &str, f: impl FnOnce() -> Result<String, String>) {
+    fn check(&mut self, name: &str, f: impl FnOnce() -> Result<String>) {
         banner(name);
         match self.clock.time(name, f) {
             Ok(detail) => {
@@ -281,14 +278,14 @@ impl Tally<'_> {
                 println!("PASS {name}: {detail}");
             }
             Err(why) => {
-                println!("FAIL {name}: {why}");
+                println!("FAIL {name}: {why:#}");
                 self.failed.push(name.to_string());
             }
         }
     }
 }
 
-fn external(fmu: &Path, bin: &Path, clock: &mut Clock) -> Result<(), String> {
+fn external(fmu: &Path, bin: &Path, clock: &mut Clock) -> Result<()> {
     let mut tally = Tally {
         passed: 0,
         failed: Vec::new(),
@@ -296,7 +293,7 @@ fn external(fmu: &Path, bin: &Path, clock: &mut Clock) -> Result<(), String> {
     };
     let out_dir = target_dir().join("masters");
     fs::create_dir_all(&out_dir)
-        .map_err(|e| format!("cannot create {}: {e}", out_dir.display()))?;
+        .map_err(|e| anyhow!("cannot create {}: {e}", out_dir.display()))?;
     let py = bin.join("python");
 
     tally.check("fmpy validate", || {
@@ -305,7 +302,7 @@ fn external(fmu: &Path, bin: &Path, clock: &mut Clock) -> Result<(), String> {
         if o.status.success() {
             Ok(format!("no problems ({})", t.trim()))
         } else {
-            Err(format!(
+            Err(anyhow!(
                 "{} problem(s):\n{t}",
                 o.status.code().unwrap_or(-1)
             ))
@@ -329,7 +326,7 @@ fn external(fmu: &Path, bin: &Path, clock: &mut Clock) -> Result<(), String> {
     tally.check("fmpy simulate vs own loader", || {
         let reference = reference
             .as_ref()
-            .map_err(|e| format!("reference run: {e}"))?;
+            .map_err(|e| anyhow!("reference run: {e:#}"))?;
         let csv = out_dir.join("fmpy_simulate.csv");
         let o = capture(
             Command::new(bin.join("fmpy"))
@@ -342,7 +339,7 @@ fn external(fmu: &Path, bin: &Path, clock: &mut Clock) -> Result<(), String> {
                 .arg(&csv),
         )?;
         if !o.status.success() {
-            return Err(format!("fmpy simulate failed:\n{}", text(&o)));
+            return Err(anyhow!("fmpy simulate failed:\n{}", text(&o)));
         }
         compare(&csv, reference, &grid(0.1, 0, 200))
     });
@@ -351,7 +348,7 @@ fn external(fmu: &Path, bin: &Path, clock: &mut Clock) -> Result<(), String> {
         // 0.037 s steps meet the 0.1 s grid every 3.7 s: 3.7, 7.4, 11.1, 14.8, 18.5.
         let reference = reference
             .as_ref()
-            .map_err(|e| format!("reference run: {e}"))?;
+            .map_err(|e| anyhow!("reference run: {e:#}"))?;
         let csv = out_dir.join("fmpy_0037.csv");
         masters_py(&py, "fmpy", fmu, &csv, "0.037", "18.5", "100")?;
         compare(&csv, reference, &grid(3.7, 1, 5))
@@ -360,7 +357,7 @@ fn external(fmu: &Path, bin: &Path, clock: &mut Clock) -> Result<(), String> {
     tally.check("libcosimpy vs own loader", || {
         let reference = reference
             .as_ref()
-            .map_err(|e| format!("reference run: {e}"))?;
+            .map_err(|e| anyhow!("reference run: {e:#}"))?;
         let csv = out_dir.join("libcosim.csv");
         masters_py(&py, "libcosim", fmu, &csv, "0.01", "20", "10")?;
         compare(&csv, reference, &grid(0.1, 1, 200))
@@ -376,7 +373,7 @@ fn external(fmu: &Path, bin: &Path, clock: &mut Clock) -> Result<(), String> {
         if o.status.success() && t.contains("horizontal") {
             Ok(t.lines().nth(1).unwrap_or("").trim().to_string())
         } else {
-            Err(format!("failed ({}):\n{t}", o.status))
+            Err(anyhow!("failed ({}):\n{t}", o.status))
         }
     });
 
@@ -393,7 +390,7 @@ fn external(fmu: &Path, bin: &Path, clock: &mut Clock) -> Result<(), String> {
     if tally.failed.is_empty() {
         Ok(())
     } else {
-        Err(format!(
+        Err(anyhow!(
             "external checks failed: {}",
             tally.failed.join(", ")
         ))
@@ -416,7 +413,7 @@ fn masters_py(
     step: &str,
     stop: &str,
     every: &str,
-) -> Result<(), String> {
+) -> Result<()> {
     let o = capture(
         Command::new(py)
             .arg(root().join("xtask").join("masters.py"))
@@ -429,16 +426,16 @@ fn masters_py(
     if o.status.success() {
         Ok(())
     } else {
-        Err(format!("masters.py {master} failed:\n{}", text(&o)))
+        Err(anyhow!("masters.py {master} failed:\n{}", text(&o)))
     }
 }
 
-fn dask_check(py: &Path, fmu: &Path, out_dir: &Path) -> Result<String, String> {
+fn dask_check(py: &Path, fmu: &Path, out_dir: &Path) -> Result<String> {
     let examples = root().join("examples");
     for script in ["dask_campaign.py", "check_final_errors.py"] {
         let path = examples.join(script);
         if !path.exists() {
-            return Err(format!("{} is missing", path.display()));
+            return Err(anyhow!("{} is missing", path.display()));
         }
     }
     let checker = examples.join("check_final_errors.py");
@@ -463,7 +460,7 @@ fn dask_check(py: &Path, fmu: &Path, out_dir: &Path) -> Result<String, String> {
             .arg(&native),
     )?;
     if !o.status.success() {
-        return Err(format!("inscoast campaign failed:\n{}", text(&o)));
+        return Err(anyhow!("inscoast campaign failed:\n{}", text(&o)));
     }
     let o = capture(
         Command::new(py)
@@ -475,7 +472,7 @@ fn dask_check(py: &Path, fmu: &Path, out_dir: &Path) -> Result<String, String> {
             .arg(&dask),
     )?;
     if !o.status.success() {
-        return Err(format!("dask_campaign.py failed:\n{}", text(&o)));
+        return Err(anyhow!("dask_campaign.py failed:\n{}", text(&o)));
     }
     let o = capture(
         Command::new(py)
@@ -489,13 +486,13 @@ fn dask_check(py: &Path, fmu: &Path, out_dir: &Path) -> Result<String, String> {
         let lines: Vec<&str> = t.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
         Ok(lines.join("; "))
     } else {
-        Err(format!("native and Dask runs differ:\n{t}"))
+        Err(anyhow!("native and Dask runs differ:\n{t}"))
     }
 }
 
 /// fmutool prefixes each line with its level (`INFO     | …`, `ERROR    | …`): pass only on
 /// a zero exit, no ERROR or WARNING line, and its own "No semantic error" verdict.
-fn fmutool_verdict(exit_ok: bool, out: &str) -> Result<String, String> {
+fn fmutool_verdict(exit_ok: bool, out: &str) -> Result<String> {
     let bad: Vec<&str> = out
         .lines()
         .filter(|l| {
@@ -508,7 +505,7 @@ fn fmutool_verdict(exit_ok: bool, out: &str) -> Result<String, String> {
         Some(v) if exit_ok && bad.is_empty() => {
             Ok(v.split('|').nth(1).unwrap_or(v).trim().to_string())
         }
-        _ => Err(format!(
+        _ => Err(anyhow!(
             "exit ok = {exit_ok}, {} error/warning line(s):\n{out}",
             bad.len()
         )),
@@ -522,18 +519,18 @@ fn grid(step_s: f64, first: u32, last: u32) -> Vec<f64> {
 
 /// Compares a master's CSV with the reference run at every CSV row whose time the reference
 /// recorded; every output column of the table and every time of `expected` must be there.
-fn compare(csv: &Path, reference: &Record, expected: &[f64]) -> Result<String, String> {
+fn compare(csv: &Path, reference: &Record, expected: &[f64]) -> Result<String> {
     let content =
-        fs::read_to_string(csv).map_err(|e| format!("cannot read {}: {e}", csv.display()))?;
+        fs::read_to_string(csv).map_err(|e| anyhow!("cannot read {}: {e}", csv.display()))?;
     let mut lines = content.lines();
     let header: Vec<String> = lines
         .next()
-        .ok_or("empty CSV")?
+        .context("empty CSV")?
         .split(',')
         .map(|h| h.trim().trim_matches('"').to_string())
         .collect();
     let col_of = |name: &str| header.iter().position(|h| h == name);
-    let time_col = col_of("time").ok_or("no time column")?;
+    let time_col = col_of("time").context("no time column")?;
     let cols: Vec<(usize, usize)> = reference
         .columns
         .iter()
@@ -541,7 +538,7 @@ fn compare(csv: &Path, reference: &Record, expected: &[f64]) -> Result<String, S
         .map(|(ri, v)| {
             col_of(v.name)
                 .map(|ci| (ri, ci))
-                .ok_or_else(|| format!("column {} missing in {}", v.name, csv.display()))
+                .with_context(|| format!("column {} missing in {}", v.name, csv.display()))
         })
         .collect::<Result<_, _>>()?;
     let same = |a: f64, b: f64| (a - b).abs() < 1e-9 * a.abs().max(1.0);
@@ -549,14 +546,16 @@ fn compare(csv: &Path, reference: &Record, expected: &[f64]) -> Result<String, S
     let (mut rows, mut values, mut exact, mut worst) = (0usize, 0usize, true, 0.0f64);
     for (n, line) in lines.enumerate() {
         let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        let num = |i: usize| -> Result<f64, String> {
-            let f = fields.get(i).ok_or(format!("row {n}: too few fields"))?;
+        let num = |i: usize| -> Result<f64> {
+            let f = fields
+                .get(i)
+                .with_context(|| format!("row {n}: too few fields"))?;
             match *f {
                 "True" | "true" => Ok(1.0),
                 "False" | "false" => Ok(0.0),
                 s => s
                     .parse()
-                    .map_err(|_| format!("row {n}: {s:?} is not a number")),
+                    .map_err(|_| anyhow!("row {n}: {s:?} is not a number")),
             }
         };
         let t = num(time_col)?;
@@ -570,7 +569,7 @@ fn compare(csv: &Path, reference: &Record, expected: &[f64]) -> Result<String, S
                 let d = (want - got).abs() / want.abs().max(1.0);
                 worst = worst.max(d);
                 if d > TOLERANCE || d.is_nan() {
-                    return Err(format!(
+                    return Err(anyhow!(
                         "{} at t = {rt} s: master {got:e}, reference {want:e} (relative difference {d:e} > {TOLERANCE:e})",
                         reference.columns[ri].name
                     ));
@@ -590,7 +589,7 @@ fn compare(csv: &Path, reference: &Record, expected: &[f64]) -> Result<String, S
         .map(|(t, _)| format!("{t}"))
         .collect();
     if !missing.is_empty() {
-        return Err(format!(
+        return Err(anyhow!(
             "{}: {} of the {} expected times missing (t = {} s)",
             csv.display(),
             missing.len(),
@@ -641,13 +640,17 @@ mod tests {
         let all = grid(0.1, 0, 10);
         let ok = compare(&csv(0.0), &reference, &all).unwrap();
         assert!(ok.contains("bit-identical"), "{ok}");
-        let err = compare(&csv(1e-6), &reference, &all).unwrap_err();
+        let err = compare(&csv(1e-6), &reference, &all)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("t = 0.7"), "{err}");
         // Below the tolerance: passes, but not as bit-identical.
         let near = compare(&csv(1e-14), &reference, &all).unwrap();
         assert!(near.contains("largest relative difference"), "{near}");
         // A time the master should have written but did not fails the check.
-        let err = compare(&csv(0.0), &reference, &grid(0.1, 0, 11)).unwrap_err();
+        let err = compare(&csv(0.0), &reference, &grid(0.1, 0, 11))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("1 of the 12 expected times missing"), "{err}");
     }
 

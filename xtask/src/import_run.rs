@@ -8,6 +8,7 @@
 //! signatures of `fmi2FunctionTypes.h`. The `fmi` crate's independent import stays the
 //! reference of the FMU's own tests (`fmu/tests`).
 
+use anyhow::{Context as _, Result, anyhow};
 use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
 use std::fs;
 use std::io::Read as _;
@@ -105,56 +106,56 @@ struct Fmu {
 }
 
 impl Fmu {
-    fn open(fmu: &Path) -> Result<Self, String> {
+    fn open(fmu: &Path) -> Result<Self> {
         let dir = fmu
             .parent()
             .unwrap_or(Path::new("."))
             .join("unpacked-selfcheck");
         let file =
-            fs::File::open(fmu).map_err(|e| format!("cannot open {}: {e}", fmu.display()))?;
+            fs::File::open(fmu).map_err(|e| anyhow!("cannot open {}: {e}", fmu.display()))?;
         let mut zip =
-            zip::ZipArchive::new(file).map_err(|e| format!("{}: not a zip: {e}", fmu.display()))?;
-        let mut entry = |name: &str| -> Result<Vec<u8>, String> {
+            zip::ZipArchive::new(file).map_err(|e| anyhow!("{}: not a zip: {e}", fmu.display()))?;
+        let mut entry = |name: &str| -> Result<Vec<u8>> {
             let mut f = zip
                 .by_name(name)
-                .map_err(|e| format!("{}: no {name}: {e}", fmu.display()))?;
+                .map_err(|e| anyhow!("{}: no {name}: {e}", fmu.display()))?;
             let mut bytes = Vec::new();
             f.read_to_end(&mut bytes)
-                .map_err(|e| format!("{}: reading {name}: {e}", fmu.display()))?;
+                .map_err(|e| anyhow!("{}: reading {name}: {e}", fmu.display()))?;
             Ok(bytes)
         };
         let xml = String::from_utf8(entry("modelDescription.xml")?)
-            .map_err(|_| "modelDescription.xml is not UTF-8".to_string())?;
+            .context("modelDescription.xml is not UTF-8")?;
         let so = entry("binaries/linux64/InsCoast.so")?;
         let guid = guid_of(&xml)?;
         fs::create_dir_all(dir.join("resources"))
-            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+            .map_err(|e| anyhow!("cannot create {}: {e}", dir.display()))?;
         // A fresh file name per process: dlopen caches by path, and a test run may package
         // twice.
         let so_path: PathBuf = dir.join(format!("InsCoast-{}.so", std::process::id()));
-        fs::write(&so_path, so).map_err(|e| format!("cannot write {}: {e}", so_path.display()))?;
+        fs::write(&so_path, so).map_err(|e| anyhow!("cannot write {}: {e}", so_path.display()))?;
         // SAFETY: loading runs the library's initialisers; the FMU is our own build and has
         // none beyond Rust's runtime set-up.
         let lib = unsafe { Library::new(&so_path) }
-            .map_err(|e| format!("cannot load {}: {e}", so_path.display()))?;
+            .map_err(|e| anyhow!("cannot load {}: {e}", so_path.display()))?;
         let _ = fs::remove_file(&so_path);
         let resources = CString::new(format!("file://{}", dir.join("resources").display()))
-            .map_err(|_| "resource path contains NUL".to_string())?;
+            .context("resource path contains NUL")?;
         Ok(Fmu {
             lib,
-            guid: CString::new(guid).map_err(|_| "GUID contains NUL".to_string())?,
+            guid: CString::new(guid).context("GUID contains NUL")?,
             resources,
         })
     }
 
-    fn sym<T>(&self, name: &str) -> Result<Symbol<'_, T>, String> {
+    fn sym<T>(&self, name: &str) -> Result<Symbol<'_, T>> {
         // SAFETY: each caller names the fmi2 function whose C signature `T` spells.
-        unsafe { self.lib.get(name.as_bytes()) }.map_err(|e| format!("missing export {name}: {e}"))
+        unsafe { self.lib.get(name.as_bytes()) }.with_context(|| format!("missing export {name}"))
     }
 }
 
 /// The `guid` attribute of `<fmiModelDescription>`.
-fn guid_of(xml: &str) -> Result<String, String> {
+fn guid_of(xml: &str) -> Result<String> {
     let mut reader = quick_xml::Reader::from_str(xml);
     loop {
         match reader.read_event() {
@@ -163,17 +164,19 @@ fn guid_of(xml: &str) -> Result<String, String> {
             {
                 let attr = e
                     .try_get_attribute("guid")
-                    .map_err(|e| format!("modelDescription.xml: {e}"))?
-                    .ok_or("modelDescription.xml: no guid attribute")?;
+                    .context("modelDescription.xml")?
+                    .context("modelDescription.xml: no guid attribute")?;
                 return attr
                     .unescape_value()
                     .map(|v| v.into_owned())
-                    .map_err(|e| format!("modelDescription.xml guid: {e}"));
+                    .context("modelDescription.xml guid");
             }
             Ok(quick_xml::events::Event::Eof) => {
-                return Err("modelDescription.xml: no fmiModelDescription element".into());
+                return Err(anyhow!(
+                    "modelDescription.xml: no fmiModelDescription element"
+                ));
             }
-            Err(e) => return Err(format!("modelDescription.xml: {e}")),
+            Err(e) => return Err(anyhow!("modelDescription.xml: {e}")),
             Ok(_) => {}
         }
     }
@@ -185,23 +188,17 @@ fn vr_of(name: &str) -> u32 {
         .value_reference
 }
 
-fn check(what: &str, status: Status) -> Result<(), String> {
+fn check(what: &str, status: Status) -> Result<()> {
     match status {
         FMI2_OK | FMI2_WARNING => Ok(()),
-        s => Err(format!("{what} returned status {s}")),
+        s => Err(anyhow!("{what} returned status {s}")),
     }
 }
 
 /// Runs from 0 to `steps · h_s` with communication steps `h_s` (step k starts at `k · h_s`),
 /// recording the outputs at t = 0 and after every `every`-th step. `seed` is set as a start
 /// value when given.
-pub fn run(
-    fmu: &Path,
-    seed: Option<i32>,
-    h_s: f64,
-    steps: usize,
-    every: usize,
-) -> Result<Record, String> {
+pub fn run(fmu: &Path, seed: Option<i32>, h_s: f64, steps: usize, every: usize) -> Result<Record> {
     type Instantiate = unsafe extern "C" fn(
         *const c_char,
         c_int,
@@ -255,7 +252,7 @@ pub fn run(
         )
     };
     if c.is_null() {
-        return Err("fmi2Instantiate returned NULL".into());
+        return Err(anyhow!("fmi2Instantiate returned NULL"));
     }
     // The instance is freed on every path out.
     struct Guard<'a>(Component, &'a Symbol<'a, Free>);
@@ -280,7 +277,7 @@ pub fn run(
     let mut b: Vec<Boolean> = vec![0; bools.len()];
     let mut rows = Vec::new();
     // SAFETY (all calls below): `c` is a live instance; arrays have the lengths passed.
-    let mut sample = |t: f64| -> Result<(), String> {
+    let mut sample = |t: f64| -> Result<()> {
         check("fmi2GetReal", unsafe {
             get_real(c, reals.as_ptr(), reals.len(), r.as_mut_ptr())
         })?;
@@ -326,7 +323,7 @@ pub fn run(
 }
 
 /// The smoke run of `cargo xtask fmu`: the default experiment (0–20 s, 0.01 s steps).
-pub fn smoke(fmu: &Path) -> Result<(), String> {
+pub fn smoke(fmu: &Path) -> Result<()> {
     let rec = run(fmu, None, 0.01, 2000, 2000)?;
     let (t, last) = rec.rows.last().expect("at least the final sample");
     let col = |name: &str| {
@@ -338,7 +335,7 @@ pub fn smoke(fmu: &Path) -> Result<(), String> {
     };
     let coast = col("coast_time_s");
     if (coast - 20.0).abs() > 1e-9 || !last.iter().all(|x| x.is_finite()) {
-        return Err(format!(
+        return Err(anyhow!(
             "self-check of {}: after the default experiment coast_time_s = {coast} (expected 20) and every output must be finite: {last:?}",
             fmu.display()
         ));

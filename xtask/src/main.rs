@@ -63,12 +63,12 @@ fn main() -> ExitCode {
         Some("masters") if args.len() == 1 => check::masters(),
         Some("memcheck") if args.len() == 1 => memcheck::memcheck(),
         Some("readme") if args.len() == 1 => readme::readme(),
-        _ => Err(USAGE.to_string()),
+        _ => Err(anyhow::anyhow!(USAGE)),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("xtask: error: {e}");
+            eprintln!("xtask: error: {e:#}");
             ExitCode::FAILURE
         }
     }

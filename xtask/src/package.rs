@@ -1,6 +1,7 @@
 //! `cargo xtask fmu`: release build, `modelDescription.xml` and `documentation/index.html`
 //! from the variable table, the zip, then one smoke run of the packaged file.
 
+use anyhow::{Context as _, Result, anyhow};
 use std::fs;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -12,32 +13,32 @@ use crate::{cargo, fmu_path, import_run, target_dir};
 /// Name of the library cargo builds (`[lib] name` of the fmu crate).
 const CDYLIB: &str = "libinscoast_fmu.so";
 
-pub fn fmu() -> Result<PathBuf, String> {
+pub fn fmu() -> Result<PathBuf> {
     let path = package()?;
     import_run::smoke(&path)?;
     Ok(path)
 }
 
 /// Builds and zips the FMU; returns its path.
-pub fn package() -> Result<PathBuf, String> {
+pub fn package() -> Result<PathBuf> {
     println!("xtask fmu: cargo build --release -p inscoast-fmu");
     let status = cargo()
         .args(["build", "--release", "-p", "inscoast-fmu"])
         .status()
-        .map_err(|e| format!("cannot run cargo: {e}"))?;
+        .context("cannot run cargo")?;
     if !status.success() {
-        return Err(format!(
+        return Err(anyhow!(
             "cargo build --release -p inscoast-fmu failed ({status})"
         ));
     }
     let so_path = target_dir().join("release").join(CDYLIB);
-    let so = fs::read(&so_path).map_err(|e| format!("cannot read {}: {e}", so_path.display()))?;
+    let so = fs::read(&so_path).map_err(|e| anyhow!("cannot read {}: {e}", so_path.display()))?;
     let xml = model_description::model_description_xml();
     let html = model_description::documentation_html();
 
     let out = fmu_path();
     let dir = out.parent().expect("fmu path has a parent");
-    fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    fs::create_dir_all(dir).map_err(|e| anyhow!("cannot create {}: {e}", dir.display()))?;
     // The unpacked files too, for reading without unzipping.
     write(&dir.join("modelDescription.xml"), xml.as_bytes())?;
     write(&dir.join("index.html"), html.as_bytes())?;
@@ -48,7 +49,7 @@ pub fn package() -> Result<PathBuf, String> {
     ];
     let tmp = out.with_extension("fmu.partial");
     zip_files(&tmp, &files)?;
-    fs::rename(&tmp, &out).map_err(|e| format!("cannot move the FMU into place: {e}"))?;
+    fs::rename(&tmp, &out).context("cannot move the FMU into place")?;
     println!(
         "xtask fmu: packaged {} ({} bytes, GUID {})",
         out.display(),
@@ -58,13 +59,13 @@ pub fn package() -> Result<PathBuf, String> {
     Ok(out)
 }
 
-fn write(path: &Path, bytes: &[u8]) -> Result<(), String> {
-    fs::write(path, bytes).map_err(|e| format!("cannot write {}: {e}", path.display()))
+fn write(path: &Path, bytes: &[u8]) -> Result<()> {
+    fs::write(path, bytes).map_err(|e| anyhow!("cannot write {}: {e}", path.display()))
 }
 
 /// A zip with fixed timestamps, so the same inputs give the same archive.
-fn zip_files(path: &Path, files: &[(&str, &[u8])]) -> Result<(), String> {
-    let err = |e: &dyn std::fmt::Display| format!("writing {}: {e}", path.display());
+fn zip_files(path: &Path, files: &[(&str, &[u8])]) -> Result<()> {
+    let err = |e: &dyn std::fmt::Display| anyhow!("writing {}: {e}", path.display());
     let file = fs::File::create(path).map_err(|e| err(&e))?;
     let mut zip = zip::ZipWriter::new(file);
     for (name, bytes) in files {

@@ -4,25 +4,23 @@
 //! measure them, with `INSCOAST_WRITE_README=1`). Tests fail while the README differs.
 
 use crate::{cargo, root};
+use anyhow::{Context as _, Result, anyhow};
 
-fn run(mut c: std::process::Command, what: &str) -> Result<(), String> {
+fn run(mut c: std::process::Command, what: &str) -> Result<()> {
     println!("xtask readme: {what}");
-    let status = c
-        .current_dir(root())
-        .status()
-        .map_err(|e| format!("cannot run cargo: {e}"))?;
+    let status = c.current_dir(root()).status().context("cannot run cargo")?;
     if status.success() {
         Ok(())
     } else {
-        Err(format!("{what} failed ({status})"))
+        Err(anyhow!("{what} failed ({status})"))
     }
 }
 
-pub fn readme() -> Result<(), String> {
+pub fn readme() -> Result<()> {
     let readme = root().join("README.md");
     let readme = readme
         .to_str()
-        .ok_or("README path is not UTF-8")?
+        .context("README path is not UTF-8")?
         .to_string();
     for (sub, args) in [("reproduce", vec!["--no-figures"]), ("calibrate", vec![])] {
         let mut c = cargo();
