@@ -22,74 +22,117 @@ pub struct ScenarioResult {
     pub stats: CampaignStats,
 }
 
+/// An unsigned error (horizontal or |down|) over the runs at one time (m).
 #[derive(Serialize)]
 pub struct Distribution {
+    /// Mean over the runs (m).
     pub mean_m: f64,
+    /// Root mean square (m).
     pub rms_m: f64,
+    /// Standard deviation (m).
     pub std_m: f64,
+    /// Smallest run (m).
     pub min_m: f64,
+    /// Largest run (m).
     pub max_m: f64,
     /// 5 %, 50 %, 95 % percentiles from the log-binned histogram (≤ 3.1 % bin width).
     pub p05_m: f64,
+    /// Median (m), from the histogram as `p05_m`.
     pub p50_m: f64,
+    /// 95 % percentile (m), from the histogram as `p05_m`.
     pub p95_m: f64,
 }
 
+/// A signed error component (north, east or down) over the runs at one time (m).
 #[derive(Serialize)]
 pub struct Signed {
+    /// Mean over the runs (m).
     pub mean_m: f64,
+    /// Standard deviation (m).
     pub std_m: f64,
+    /// Root mean square (m).
     pub rms_m: f64,
+    /// Most negative run (m).
     pub min_m: f64,
+    /// Most positive run (m).
     pub max_m: f64,
 }
 
+/// The Jarque–Bera normality test of one component at the final time.
 #[derive(Serialize)]
 pub struct JbReport {
+    /// The JB statistic n/6 (S² + (K − 3)²/4).
     pub statistic: f64,
+    /// Its asymptotic χ²(2) p-value.
     pub p_value: f64,
+    /// `p_value` below `jarque_bera_alpha` (0.05).
     pub reject_at_5_percent: bool,
+    /// Urzúa's small-sample corrected statistic.
     pub statistic_urzua: f64,
+    /// Its p-value.
     pub p_value_urzua: f64,
+    /// Sample skewness S.
     pub skewness: f64,
+    /// Sample kurtosis K (3 for a normal distribution).
     pub kurtosis: f64,
 }
 
+/// First crossings of one alert limit.
 #[derive(Serialize)]
 pub struct CrossingReport {
+    /// `horizontal` or `vertical`.
     pub axis: &'static str,
+    /// The alert limit (m).
     pub limit_m: f64,
     /// Time (s) at which the first run exceeded the limit; `null`: never.
     pub first_time_s: Option<f64>,
+    /// Index of that run; `null`: never.
     pub first_run: Option<u64>,
+    /// Runs that exceeded the limit at some sample by the final time.
     pub runs_crossed: u64,
 }
 
+/// The study's published numbers for a scenario (PAPER.md).
 #[derive(Serialize)]
 pub struct StudyReport {
+    /// Mean horizontal error at 20 s (m); `null`: not given.
     pub mean_h_m: Option<f64>,
+    /// Largest horizontal error at 20 s (m); `null`: not given.
     pub max_h_m: Option<f64>,
+    /// The study's remark on this scenario, if any (empty otherwise).
     pub note: &'static str,
 }
 
+/// One scenario of `summary.json`.
 #[derive(Serialize)]
 pub struct ScenarioSummary {
+    /// Short name (`all`, `gyros`, …; for `campaign`, the selection).
     pub name: String,
+    /// Label of the tables and figures.
     pub label: String,
     /// Sources switched on in this scenario that also have a non-zero magnitude.
     pub active_sources: Vec<&'static str>,
+    /// Monte Carlo runs.
     pub runs: u64,
+    /// The final time (s).
     pub final_time_s: f64,
+    /// Horizontal error √(N² + E²) at the final time.
     pub horizontal_final: Distribution,
     /// |down error| at the final time.
     pub vertical_final: Distribution,
+    /// North error at the final time.
     pub north_final: Signed,
+    /// East error at the final time.
     pub east_final: Signed,
+    /// Down error at the final time.
     pub down_final: Signed,
+    /// `[name, test]` pairs for north, east and down at the final time.
     pub jarque_bera_final: [(&'static str, JbReport); 3],
     /// 3-D RMS position error √(rms_N² + rms_E² + rms_D²) at t = 0 and at the final time (m).
     pub rms_3d_initial_m: f64,
+    /// 3-D RMS position error at the final time (m).
     pub rms_3d_final_m: f64,
+    /// One entry per alert limit, horizontal first.
     pub crossings: Vec<CrossingReport>,
     /// The study's numbers for this scenario (PAPER.md).
     pub study: Option<StudyReport>,

@@ -272,3 +272,47 @@ fn unit_detection_needs_a_number_and_a_unit() {
     assert!(!has_number_with_unit("12 sources"));
     assert!(!has_number_with_unit("ns without a number"));
 }
+
+/// The README's summary.json table names exactly the keys `reproduce` writes: every
+/// top-level key and every key of a scenario entry, no more, no fewer.
+#[test]
+fn the_summary_json_table_names_every_key_written() {
+    let d = std::env::temp_dir().join(format!("inscoast-readme-summary-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    let o = bin()
+        .args([
+            "reproduce",
+            "--runs",
+            "2",
+            "--duration-s",
+            "1",
+            "--no-figures",
+            "--out",
+        ])
+        .arg(&d)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("summary.json")).unwrap()).unwrap();
+    let mut written: Vec<String> = doc.as_object().unwrap().keys().cloned().collect();
+    for s in doc["scenarios"].as_array().unwrap() {
+        for k in s.as_object().unwrap().keys() {
+            let k = format!("scenarios[].{k}");
+            if !written.contains(&k) {
+                written.push(k);
+            }
+        }
+    }
+    written.sort();
+    let mut documented: Vec<String> = table_under("### summary.json")
+        .iter()
+        .flat_map(|row| row[0].split(", ").map(|k| k.trim_matches('`').to_string()))
+        .collect::<Vec<_>>();
+    documented.sort();
+    assert_eq!(
+        documented, written,
+        "README ### summary.json against the file"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
