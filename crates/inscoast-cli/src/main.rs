@@ -88,7 +88,9 @@ fn main() -> ExitCode {
             // One line: clap's first line names the argument and the rule.
             let text = e.to_string();
             eprintln!("{}", text.lines().next().unwrap_or("error: bad arguments"));
-            return ExitCode::from(2);
+            // A value the variable table refuses exits as one the model refuses.
+            let refused = std::error::Error::source(&e).is_some_and(|s| s.is::<params::Refused>());
+            return ExitCode::from(if refused { 1 } else { 2 });
         }
     };
     let result = match cli.command {

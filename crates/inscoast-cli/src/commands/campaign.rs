@@ -25,11 +25,11 @@ pub struct CampaignArgs {
     /// Only these sources, comma-separated: scenario names (init_velocity, accelerometers,
     /// init_attitude, gyros, init_position) or source names (gyro_white, accel_turn_on, …).
     /// Default: every source (each still needs a non-zero σ to act).
-    #[arg(long, value_name = "LIST")]
-    pub only: Option<String>,
+    #[arg(long, value_name = "LIST", value_parser = params::source_list)]
+    pub only: Option<params::SourceList>,
     /// Switch these sources off (same names as --only), e.g. `--off gyros,init_position`.
-    #[arg(long, value_name = "LIST")]
-    pub off: Option<String>,
+    #[arg(long, value_name = "LIST", value_parser = params::source_list)]
+    pub off: Option<params::SourceList>,
     /// Directory for summary.json and timeseries.csv.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -46,7 +46,7 @@ pub struct CampaignArgs {
 
 pub fn run(a: CampaignArgs) -> Result<()> {
     let p = base_parameters(&a.common)?;
-    let scenario = params::selection(a.only.as_deref(), a.off.as_deref())?;
+    let scenario = params::selection(a.only.as_ref(), a.off.as_ref());
     let mut sp = spec(a.runs, a.duration_s, a.output_interval_s);
     if a.dump_final.is_some() {
         if a.runs > MAX_RECORDED_FINALS {
@@ -86,7 +86,8 @@ pub fn run(a: CampaignArgs) -> Result<()> {
         simd_name()
     );
     if !a.common.set.is_empty() {
-        outln!("parameters set: {}", a.common.set.join(" "));
+        let sets: Vec<String> = a.common.set.iter().map(ToString::to_string).collect();
+        outln!("parameters set: {}", sets.join(" "));
     }
     outln!();
     out!("{}", report::time_table(&r, 10));
@@ -107,9 +108,9 @@ pub fn run(a: CampaignArgs) -> Result<()> {
             "source": "inscoast campaign (native)",
             "seed": r.stats.seed,
             "duration_s": r.stats.final_time_s(),
-            "only": a.only,
-            "off": a.off,
-            "set": a.common.set,
+            "only": a.only.as_ref().map(ToString::to_string),
+            "off": a.off.as_ref().map(ToString::to_string),
+            "set": a.common.set.iter().map(ToString::to_string).collect::<Vec<_>>(),
             "runs": runs,
         });
         f.commit(&serde_json::to_vec_pretty(&doc)?)?;

@@ -131,18 +131,18 @@ pub struct CovarianceArgs {
     #[arg(long, default_value_t = 1.0, value_name = "DT", value_parser = seconds_parser, allow_negative_numbers = true)]
     pub interval_s: f64,
     /// Only these sources (names as for `campaign --only`). Default: every source.
-    #[arg(long, value_name = "LIST")]
-    pub only: Option<String>,
+    #[arg(long, value_name = "LIST", value_parser = params::source_list)]
+    pub only: Option<params::SourceList>,
     /// Switch these sources off (names as for `campaign --only`).
-    #[arg(long, value_name = "LIST")]
-    pub off: Option<String>,
+    #[arg(long, value_name = "LIST", value_parser = params::source_list)]
+    pub off: Option<params::SourceList>,
     #[command(flatten)]
     pub common: Common,
 }
 
 pub fn run(a: CovarianceArgs) -> Result<()> {
     let p = base_parameters(&a.common)?;
-    let scenario = params::selection(a.only.as_deref(), a.off.as_deref())?;
+    let scenario = params::selection(a.only.as_ref(), a.off.as_ref());
     let cfg = scenario_config(&p, &scenario)?;
     let times = times(a.duration_s, a.interval_s)?;
     out!("{}", report(&cfg, &scenario, &times)?);

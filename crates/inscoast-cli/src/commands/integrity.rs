@@ -95,11 +95,11 @@ pub struct IntegrityArgs {
     #[arg(long, default_value_t = 0.1, value_name = "A")]
     defensive: f64,
     /// Only these sources (names as for `campaign --only`).
-    #[arg(long, value_name = "LIST")]
-    only: Option<String>,
+    #[arg(long, value_name = "LIST", value_parser = params::source_list)]
+    only: Option<params::SourceList>,
     /// Switch these sources off (names as for `campaign --only`).
-    #[arg(long, value_name = "LIST")]
-    off: Option<String>,
+    #[arg(long, value_name = "LIST", value_parser = params::source_list)]
+    off: Option<params::SourceList>,
     /// Directory for integrity.json and the figures.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -407,8 +407,7 @@ fn fmt_p(p: f64) -> String {
 
 pub fn run(a: IntegrityArgs) -> Result<(), String> {
     let p = base_parameters(&a.common).map_err(|e| format!("{e:#}"))?;
-    let scenario =
-        params::selection(a.only.as_deref(), a.off.as_deref()).map_err(|e| format!("{e:#}"))?;
+    let scenario = params::selection(a.only.as_ref(), a.off.as_ref());
     let cfg = scenario_config(&p, &scenario).map_err(|e| e.to_string())?;
     let h_limits = parse_list("--limit-m", &a.limit_m, true)?;
     let v_limits = parse_list("--vertical-limit-m", &a.vertical_limit_m, true)?;

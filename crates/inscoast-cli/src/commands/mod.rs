@@ -56,8 +56,8 @@ pub struct Common {
     pub threads: Option<usize>,
     /// Set a parameter of the variable table, in its unit, e.g. `--set gyro_gm_tau_s=3`
     /// (s) or `--set init_yaw_sigma_deg=0.1` (deg). Repeatable; `inscoast params` lists them.
-    #[arg(long = "set", value_name = "NAME=VALUE")]
-    pub set: Vec<String>,
+    #[arg(long = "set", value_name = "NAME=VALUE", value_parser = params::assignment)]
+    pub set: Vec<params::Assignment>,
     /// Start from an IMU preset (`inscoast imu list`), applied before any --set.
     #[arg(long, value_name = "NAME")]
     pub imu: Option<String>,
