@@ -7,6 +7,8 @@
 //! reference and logs; [`snapshot`] saves and serializes FMU states. The built `cdylib`
 //! (`libinscoast_fmu.so`) is packaged as `binaries/linux64/InsCoast.so` by `cargo xtask fmu`.
 
+// The fmi2 C API: the crate's only unsafe code.
+#[allow(unsafe_code)]
 pub mod ffi;
 pub mod instance;
 pub mod machine;

@@ -2,6 +2,9 @@
 //! fmi2Instantiate) and a logged message naming the function, the variable or argument and
 //! the rule; none crashes the host (this test process). Each case uses its own instance.
 
+// Calls the FMU through its C API.
+#![allow(unsafe_code)]
+
 mod common;
 
 use std::ffi::CString;

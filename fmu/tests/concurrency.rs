@@ -3,6 +3,9 @@
 //! nothing mutable); one instance called from a second thread while a call runs refuses
 //! that call with fmi2Error and is not corrupted by it.
 
+// Calls the FMU through its C API.
+#![allow(unsafe_code)]
+
 mod common;
 
 use std::sync::atomic::{AtomicBool, Ordering};

@@ -11,6 +11,9 @@
 //! `INSCOAST_RANDOM_SEQUENCES` sets the number of sequences (default 3000; the README
 //! reports a long run).
 
+// Calls the FMU through its C API.
+#![allow(unsafe_code)]
+
 mod common;
 
 use std::ffi::CString;

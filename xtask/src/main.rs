@@ -11,6 +11,8 @@
 //! - `memcheck`: valgrind memcheck of a representative FMU session run by a C host.
 
 mod check;
+// Loads the packaged FMU and calls its C API.
+#[allow(unsafe_code)]
 mod import_run;
 mod memcheck;
 mod package;

@@ -26,8 +26,11 @@ pub enum Trajectory {
     Stationary,
     /// Level coordinated turn at constant speed and heading rate.
     CoordinatedTurn {
+        /// Ground speed (m/s).
         speed_mps: f64,
+        /// Heading rate (rad/s); its sign turns right (+) or left (−).
         rate_rps: f64,
+        /// Heading at t = 0 (rad).
         heading0_rad: f64,
     },
     /// Specific force and angular rate supplied sample by sample (FMU inputs).
@@ -37,19 +40,25 @@ pub enum Trajectory {
 /// Noise of one sensor triad in SI units (rad/s for gyros, m/s² for accelerometers).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SensorNoise {
+    /// Gauss–Markov correlation time τ (s); ∞ is a random walk.
     pub gm_tau_s: f64,
     /// Driving-noise density q (unit/√s).
     pub gm_density: f64,
-    /// e^(−dt/τ).
-    pub gm_phi: f64,
-    /// σ of the per-sample driving increment.
-    pub gm_step_sigma: f64,
+    /// e^(−dt/τ), derived from `gm_tau_s` and the sample interval: read it with
+    /// [`SensorNoise::gm_phi`].
+    pub(crate) gm_phi: f64,
+    /// σ of the per-sample driving increment, derived from `gm_density`, `gm_tau_s` and the
+    /// sample interval: read it with [`SensorNoise::gm_step_sigma`].
+    pub(crate) gm_step_sigma: f64,
     /// Steady-state σ = q √(τ/2) (∞ for a random walk).
     pub gm_steady_sigma: f64,
+    /// σ of the white noise per sample (unit).
     pub white_sigma_per_sample: f64,
     /// Equivalent white density σ_sample √dt (unit/√s).
     pub white_density: f64,
+    /// Constant bias per axis (unit).
     pub const_bias: Vector3<f64>,
+    /// σ of the turn-on bias, drawn once per run (unit).
     pub turn_on_sigma: f64,
     /// Scale-factor σ as a fraction.
     pub scale_sigma: f64,
@@ -57,33 +66,60 @@ pub struct SensorNoise {
     pub misalign_sigma: f64,
     /// Rate random walk density (unit/s/√s).
     pub rrw_density: f64,
+    /// σ of the rate-random-walk increment per sample (unit/s).
     pub rrw_step_sigma: f64,
+}
+
+impl SensorNoise {
+    /// The Gauss–Markov transition factor per sample, e^(−dt/τ) (1 for a random walk).
+    pub fn gm_phi(&self) -> f64 {
+        self.gm_phi
+    }
+
+    /// σ of the Gauss–Markov driving increment per sample (unit of the sensor).
+    pub fn gm_step_sigma(&self) -> f64 {
+        self.gm_step_sigma
+    }
 }
 
 /// Everything a run needs, in SI units.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ModelConfig {
+    /// Campaign seed; with the run index it selects every random stream.
     pub seed: u64,
+    /// IMU sample interval (s).
     pub dt_s: f64,
+    /// Initial geodetic latitude (rad).
     pub lat0_rad: f64,
+    /// Initial longitude (rad).
     pub lon0_rad: f64,
+    /// Initial height above the ellipsoid (m).
     pub height0_m: f64,
+    /// The true motion.
     pub trajectory: Trajectory,
     /// Sources switched on (each also needs a non-zero σ to act).
     pub sources: SourceSet,
+    /// The Earth-model terms the mechanizations apply.
     pub terms: Terms,
     /// The seeded defect (verification builds only, see [`crate::mutation`]).
     #[cfg(feature = "mutations")]
     #[serde(skip)]
     pub defect: crate::mutation::Defect,
+    /// Initial position σ, north/east/down (m).
     pub init_pos_sigma_m: Vector3<f64>,
+    /// Initial velocity σ, north/east/down (m/s).
     pub init_vel_sigma_mps: Vector3<f64>,
     /// Roll, pitch, yaw σ (rad).
     pub init_att_sigma_rad: Vector3<f64>,
+    /// Start the Gauss–Markov biases in their steady state (else at zero).
     pub gm_start_steady: bool,
+    /// Gyro triad noise (rad/s).
     pub gyro: SensorNoise,
+    /// Accelerometer triad noise (m/s²).
     pub accel: SensorNoise,
+    /// Horizontal alert limit of the FMU outputs (m).
     pub hal_m: f64,
+    /// Vertical alert limit of the FMU outputs (m).
     pub val_m: f64,
 }
 

@@ -33,8 +33,11 @@ pub const G0_MPS2: f64 = 9.806_65;
 /// one off is how the tests show that each term matters.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Terms {
+    /// Coriolis acceleration 2 ω_ie × v.
     pub coriolis: bool,
+    /// Transport rate ω_en of the NED frame over the ellipsoid.
     pub transport_rate: bool,
+    /// Free-air decrease of gravity with height.
     pub gravity_height_correction: bool,
 }
 
@@ -107,22 +110,33 @@ impl<T: nalgebra::SimdRealField<Element = f64> + Copy> Lane for T {}
 /// (one square root serves both radii and gravity; reciprocals are taken once).
 #[derive(Debug, Clone, Copy)]
 pub struct Local<T = f64> {
+    /// sin φ.
     pub sin_lat: T,
+    /// cos φ.
     pub cos_lat: T,
+    /// 1 / cos φ.
     pub inv_cos: T,
+    /// tan φ.
     pub tan_lat: T,
+    /// Meridian radius of curvature R_N (m).
     pub r_n_m: T,
+    /// Prime-vertical radius of curvature R_E (m).
     pub r_e_m: T,
+    /// Height h (m).
     pub height_m: T,
     /// 1 / (R_N + h) and 1 / (R_E + h) (1/m).
     pub inv_rn_h: T,
+    /// 1 / (R_E + h) (1/m).
     pub inv_re_h: T,
+    /// Normal gravity in NED (m/s²).
     pub gravity_ned_mps2: Vector3<T>,
+    /// Earth rate ω_ie in NED (rad/s).
     pub earth_rate_ned_rps: Vector3<T>,
 }
 
 impl Local<f64> {
     #[inline]
+    /// The quantities at latitude `lat_rad` (rad) and height `height_m` (m), with `terms` applied.
     pub fn new(lat_rad: f64, height_m: f64, terms: &Terms) -> Self {
         let (sin_lat, cos_lat) = lat_rad.sin_cos();
         Self::from_sin_cos(sin_lat, cos_lat, height_m, terms)

@@ -75,9 +75,13 @@ impl BiasConvention {
 /// gyros, m/s² for accelerometers.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct TriadSheet {
+    /// White-noise density (unit/√s).
     pub white_density: f64,
+    /// Bias instability (unit), read as the sheet's convention says.
     pub bias_instability: f64,
+    /// Correlation time of the bias instability (s).
     pub corr_time_s: f64,
+    /// Rate random walk density (unit/s/√s).
     pub rrw_density: f64,
 }
 
@@ -88,6 +92,7 @@ pub struct Processes {
     pub white_density: f64,
     /// Gauss–Markov steady-state σ (unit) and correlation time (s).
     pub gm_sigma: f64,
+    /// Gauss–Markov correlation time (s).
     pub gm_tau_s: f64,
     /// Random-walk density (unit/s/√s).
     pub rrw_density: f64,
@@ -160,8 +165,11 @@ fn refuse(variable: &str, value: f64, rule: String) -> ValueError {
 /// table unit to SI with the unit's name, so the message speaks the table's unit.
 #[derive(Debug, Clone, Copy)]
 pub struct Named<'a> {
+    /// The parameter's name in the variable table.
     pub variable: &'a str,
+    /// SI units per table unit.
     pub si_per_unit: f64,
+    /// The table unit's name.
     pub unit: &'a str,
 }
 
@@ -270,8 +278,11 @@ pub enum Provenance {
 /// One number of a preset, in the table's unit, with its provenance.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Cited {
+    /// The number, in the table's unit.
     pub value: f64,
+    /// Where it comes from.
     pub provenance: Provenance,
+    /// What the source says about it (empty: nothing to add).
     pub note: &'static str,
 }
 
@@ -307,13 +318,21 @@ const fn assumed(value: f64, note: &'static str) -> Cited {
 /// The datasheet terms of a preset, in the table's units.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct SheetValues {
+    /// Gyro angle random walk (°/√h).
     pub gyro_arw_deg_rth: Cited,
+    /// Gyro bias instability (°/h).
     pub gyro_bias_instability_dph: Cited,
+    /// Gyro bias correlation time (s).
     pub gyro_bias_corr_time_s: Cited,
+    /// Gyro rate random walk (°/h/√h).
     pub gyro_rrw_deg_h_rth: Cited,
+    /// Accelerometer velocity random walk (m/s/√h).
     pub accel_vrw_mps_rth: Cited,
+    /// Accelerometer bias instability (µg).
     pub accel_bias_instability_ug: Cited,
+    /// Accelerometer bias correlation time (s).
     pub accel_bias_corr_time_s: Cited,
+    /// How the bias instabilities are read.
     pub convention: BiasConvention,
 }
 
@@ -322,7 +341,9 @@ pub struct SheetValues {
 pub struct Preset {
     /// `--imu NAME`.
     pub name: &'static str,
+    /// Grade (consumer, industrial, tactical, …).
     pub grade: &'static str,
+    /// Manufacturer and part.
     pub part: &'static str,
     /// Document and revision the numbers are taken from (or why none is).
     pub document: &'static str,

@@ -15,6 +15,7 @@ use model_description::{Parameters, Value};
 /// One seeded defect of the INS side. `None` is the model.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum Defect {
+    /// The model, no defect.
     #[default]
     None,
     /// Coriolis term with the wrong sign.

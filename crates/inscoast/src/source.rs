@@ -71,18 +71,22 @@ impl SourceSet {
         SourceSet(sources.iter().fold(0, |m, s| m | (1 << s.index())))
     }
 
+    /// Whether `s` is in the set.
     pub fn contains(self, s: Source) -> bool {
         self.0 & (1 << s.index()) != 0
     }
 
+    /// The set with `s` added.
     pub fn with(self, s: Source) -> SourceSet {
         SourceSet(self.0 | (1 << s.index()))
     }
 
+    /// The set with `s` removed.
     pub fn without(self, s: Source) -> SourceSet {
         SourceSet(self.0 & !(1 << s.index()))
     }
 
+    /// The sources of the set, in [`Source::ALL`] order.
     pub fn iter(self) -> impl Iterator<Item = Source> {
         Source::ALL
             .iter()

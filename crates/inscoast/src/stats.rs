@@ -15,12 +15,19 @@ use statrs::distribution::{Binomial, ChiSquared, ContinuousCDF, Discrete, Studen
 /// Count, mean, central moment sums M2..M4, min and max of a stream of numbers.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Moments {
+    /// Samples added.
     pub n: u64,
+    /// Running mean.
     pub mean: f64,
+    /// Sum of squared deviations from the mean.
     pub m2: f64,
+    /// Sum of cubed deviations.
     pub m3: f64,
+    /// Sum of fourth-power deviations.
     pub m4: f64,
+    /// Smallest sample (∞ when empty).
     pub min: f64,
+    /// Largest sample (−∞ when empty).
     pub max: f64,
 }
 
@@ -39,6 +46,7 @@ impl Default for Moments {
 }
 
 impl Moments {
+    /// No samples yet.
     pub fn new() -> Self {
         Self::default()
     }
@@ -109,6 +117,7 @@ impl Moments {
         self.m2 / (self.n as f64 - 1.0)
     }
 
+    /// Sample standard deviation (n − 1).
     pub fn std_dev(&self) -> f64 {
         self.variance().sqrt()
     }
@@ -118,6 +127,7 @@ impl Moments {
         self.m2 / self.n as f64 + self.mean * self.mean
     }
 
+    /// Root mean square about zero.
     pub fn rms(&self) -> f64 {
         self.mean_square().sqrt()
     }
@@ -138,8 +148,11 @@ impl Moments {
 /// Result of a Jarque–Bera test.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct JarqueBera {
+    /// Sample size.
     pub n: u64,
+    /// Sample skewness S.
     pub skewness: f64,
+    /// Sample kurtosis K (3 for a normal distribution).
     pub kurtosis: f64,
     /// JB = n/6 · (S² + (K − 3)²/4).
     pub statistic: f64,
@@ -147,6 +160,7 @@ pub struct JarqueBera {
     pub p_value: f64,
     /// Urzúa (1996) adjusted statistic (exact small-sample mean and variance of S and K).
     pub statistic_urzua: f64,
+    /// P-value of the Urzúa statistic (χ²(2)).
     pub p_value_urzua: f64,
 }
 
@@ -229,10 +243,15 @@ pub fn students_t_two_sided_p(t: f64, df: f64) -> f64 {
 /// Ordinary least-squares line y = intercept + slope·x with the classical standard errors.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LineFit {
+    /// Points fitted.
     pub n: usize,
+    /// Slope.
     pub slope: f64,
+    /// Intercept.
     pub intercept: f64,
+    /// Standard error of the slope.
     pub se_slope: f64,
+    /// Standard error of the intercept.
     pub se_intercept: f64,
     /// Residual variance with n − 2 degrees of freedom.
     pub residual_variance: f64,

@@ -22,19 +22,28 @@ use serde::{Deserialize, Serialize};
 /// Analytic level coordinated turn with an RK4-integrated reference position.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CoordinatedTurn {
+    /// Ground speed (m/s).
     pub speed_mps: f64,
+    /// Heading rate (rad/s).
     pub rate_rps: f64,
+    /// Heading at t = 0 (rad).
     pub heading0_rad: f64,
+    /// Bank angle of the coordinated turn (rad).
     pub roll_rad: f64,
     /// Reference latitude, longitude (rad) and height (m) at `time_s`.
     pub lat_rad: f64,
+    /// Reference longitude (rad).
     pub lon_rad: f64,
+    /// Reference height (m).
     pub height_m: f64,
+    /// Time of the reference point (s).
     pub time_s: f64,
+    /// Earth-model terms of the reference integration.
     pub terms: Terms,
 }
 
 impl CoordinatedTurn {
+    /// The turn from the initial point of `cfg` at `speed_mps` (m/s), `rate_rps` (rad/s) and `heading0_rad` (rad).
     pub fn new(cfg: &ModelConfig, speed_mps: f64, rate_rps: f64, heading0_rad: f64) -> Self {
         let terms = Terms::default();
         let g = Local::new(cfg.lat0_rad, cfg.height0_m, &terms)
@@ -57,11 +66,13 @@ impl CoordinatedTurn {
         self.heading0_rad + self.rate_rps * t_s
     }
 
+    /// True velocity in NED at `t_s` (m/s).
     pub fn velocity_ned_mps(&self, t_s: f64) -> Vector3<f64> {
         let (s, c) = self.heading(t_s).sin_cos();
         Vector3::new(self.speed_mps * c, self.speed_mps * s, 0.0)
     }
 
+    /// True attitude (body to NED) at `t_s`.
     pub fn attitude(&self, t_s: f64) -> UnitQuaternion<f64> {
         from_euler_rad(self.roll_rad, 0.0, self.heading(t_s))
     }
@@ -139,17 +150,30 @@ impl CoordinatedTurn {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Truth {
     /// Constant exact state and its constant perfect sample.
-    Stationary { state: NavState, sample: ImuSample },
+    Stationary {
+        /// The state.
+        state: NavState,
+        /// The sample that keeps it.
+        sample: ImuSample,
+    },
     /// Coordinated turn: generator plus the truth mechanization of its samples.
     Turn {
+        /// The generator.
         turn: CoordinatedTurn,
+        /// The truth mechanization's state.
         state: NavState,
     },
     /// Held external sample plus the truth mechanization.
-    External { state: NavState, sample: ImuSample },
+    External {
+        /// The truth mechanization's state.
+        state: NavState,
+        /// The sample held since it was set.
+        sample: ImuSample,
+    },
 }
 
 impl Truth {
+    /// The truth `cfg.trajectory` asks for, at the initial point of `cfg`.
     pub fn new(cfg: &ModelConfig) -> Self {
         let level = NavState::new(
             cfg.lat0_rad,
