@@ -54,7 +54,9 @@ impl Moments {
     /// Moments of a slice.
     pub fn of(xs: &[f64]) -> Self {
         let mut m = Self::new();
-        xs.iter().for_each(|&x| m.push(x));
+        for &x in xs {
+            m.push(x);
+        }
         m
     }
 
