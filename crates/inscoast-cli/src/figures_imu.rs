@@ -159,11 +159,11 @@ fn points(p: &Parameters, q: &Question) -> Result<Vec<PresetPoint>> {
             let pr = inscoast::imu_spec::preset(name).expect("preset");
             let mut pp = p.clone();
             pr.apply(&mut pp)?;
-            let e = equivalent(&ModelConfig::new(&pp)?);
+            let sheet = equivalent(&ModelConfig::new(&pp)?);
             Ok(PresetPoint {
                 name,
-                arw: e.gyro_arw_deg_rth,
-                bi: e.gyro_floor_dph,
+                arw: sheet.gyro_arw_deg_rth,
+                bi: sheet.gyro_floor_dph,
                 coast,
             })
         })

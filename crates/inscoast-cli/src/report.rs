@@ -323,7 +323,7 @@ pub fn tables(results: &[ScenarioResult]) -> String {
         }
     }
     let _ = writeln!(o);
-    let hl: Vec<&Crossing> = results
+    let horizontal_limits: Vec<&Crossing> = results
         .first()
         .map(|r| {
             r.stats
@@ -338,10 +338,10 @@ pub fn tables(results: &[ScenarioResult]) -> String {
         "Vertical error |D| at {t} s (m), first crossing of each alert limit over all runs\n{:<18} {:>8} {:>8} {:>8}",
         "scenario", "mean|D|", "rms D", "max|D|"
     );
-    for c in &hl {
+    for c in &horizontal_limits {
         let _ = write!(o, " {:>20}", format!("first h > {} m", c.limit_m));
     }
-    let vl: Vec<&Crossing> = results
+    let vertical_limits: Vec<&Crossing> = results
         .first()
         .map(|r| {
             r.stats
@@ -351,7 +351,7 @@ pub fn tables(results: &[ScenarioResult]) -> String {
                 .collect()
         })
         .unwrap_or_default();
-    for c in &vl {
+    for c in &vertical_limits {
         let _ = write!(o, " {:>18}", format!("runs |D| > {} m", c.limit_m));
     }
     let _ = writeln!(o);

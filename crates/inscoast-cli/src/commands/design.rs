@@ -63,13 +63,13 @@ pub fn preset_table_markdown(
         let mut p = base.clone();
         pr.apply(&mut p)?;
         let cfg = ModelConfig::new(&p)?;
-        let e = imu::equivalent(&cfg);
+        let sheet = imu::equivalent(&cfg);
         let _ = write!(
             o,
             "| `{name}` | {} | {} | {} |",
             pr.grade,
-            sig(e.gyro_arw_deg_rth),
-            sig(e.gyro_floor_dph)
+            sig(sheet.gyro_arw_deg_rth),
+            sig(sheet.gyro_floor_dph)
         );
         for t in ts {
             let _ = write!(o, " {} |", fmt_time(t, max_s));
@@ -138,14 +138,14 @@ pub fn group_answer(
             let qcfg = Arc::new(ModelConfig::new(&q)?);
             let _ = writeln!(o, "  covariance companion: k = {k:.4}, P = {pk:.3e}");
             if group != Group::InitialAttitude {
-                let e = imu::equivalent(&qcfg);
+                let sheet = imu::equivalent(&qcfg);
                 let _ = writeln!(
                     o,
                     "  that sensor in datasheet terms: gyro ARW {} °/√h, gyro floor {} °/h, accel VRW {} m/s/√h, accel floor {} µg",
-                    sig(e.gyro_arw_deg_rth),
-                    sig(e.gyro_floor_dph),
-                    sig(e.accel_vrw_mps_rth),
-                    sig(e.accel_floor_ug)
+                    sig(sheet.gyro_arw_deg_rth),
+                    sig(sheet.gyro_floor_dph),
+                    sig(sheet.accel_vrw_mps_rth),
+                    sig(sheet.accel_floor_ug)
                 );
             } else {
                 let _ = writeln!(

@@ -102,17 +102,17 @@ pub fn list() -> Result<String> {
             }
             None => {
                 let cfg = ModelConfig::new(&p)?;
-                let e = equivalent(&cfg);
+                let sheet = equivalent(&cfg);
                 let _ = writeln!(
                     o,
                     "| `{}` | {} | {:.3}ᶜ | {:.1}ᶜ | {} (τ) | {:.4}ᶜ | {:.0}ᶜ | {} (τ) | (ᶜ computed from Table 2 at {} Hz) |",
                     pr.name,
                     pr.grade,
-                    e.gyro_arw_deg_rth,
-                    e.gyro_floor_dph,
+                    sheet.gyro_arw_deg_rth,
+                    sheet.gyro_floor_dph,
                     p.gyro_gm_tau_s,
-                    e.accel_vrw_mps_rth,
-                    e.accel_floor_ug,
+                    sheet.accel_vrw_mps_rth,
+                    sheet.accel_floor_ug,
                     p.accel_gm_tau_s,
                     p.imu_rate_hz
                 );
