@@ -11,6 +11,8 @@
 //! writer or a hash (`xml`, `html`, the GUID) sit behind the `render` feature, which the
 //! model library does not enable.
 
+#![deny(missing_docs)]
+
 #[cfg(feature = "render")]
 pub mod html;
 pub mod markdown;
@@ -28,25 +30,35 @@ use std::fmt;
 /// FMI 2.0 base type of a variable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Kind {
+    /// IEEE 754 double (`fmi2Real`).
     Real,
+    /// 32-bit signed integer (`fmi2Integer`).
     Integer,
+    /// Boolean (`fmi2Boolean`).
     Boolean,
 }
 
 /// FMI 2.0 causality.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Causality {
+    /// Set before initialization, fixed during the run.
     Parameter,
+    /// Set by the importer every communication step.
     Input,
+    /// Computed by the model.
     Output,
 }
 
 /// FMI 2.0 variability.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Variability {
+    /// Fixed after initialization.
     Fixed,
+    /// Changeable between communication steps (tunable parameters).
     Tunable,
+    /// Changes only at communication points.
     Discrete,
+    /// Changes continuously in time.
     Continuous,
 }
 
@@ -87,8 +99,11 @@ impl fmt::Display for Variability {
 /// A typed value of the table.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Value {
+    /// A `Real` value.
     Real(f64),
+    /// An `Integer` value.
     Integer(i32),
+    /// A `Boolean` value.
     Boolean(bool),
 }
 
@@ -107,6 +122,7 @@ impl fmt::Display for Value {
 /// Lower or upper bound of a variable's accepted range.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Bound {
+    /// Unbounded on this side.
     None,
     /// The bound itself is accepted (`>=` / `<=`).
     Inclusive(f64),
@@ -128,7 +144,9 @@ impl Bound {
 /// or nothing when unbounded: the one range text of every rendering.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Range {
+    /// Lower bound.
     pub min: Bound,
+    /// Upper bound.
     pub max: Bound,
 }
 
@@ -151,43 +169,44 @@ impl fmt::Display for Range {
 /// One row of the table.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Variable {
+    /// The name, with its unit as suffix (`_m`, `_s`, `_deg`, …).
     pub name: &'static str,
+    /// The FMI value reference.
     pub value_reference: u32,
+    /// Base type.
     pub kind: Kind,
+    /// Causality.
     pub causality: Causality,
+    /// Variability.
     pub variability: Variability,
     /// Start value: the study's default for parameters, the held value for inputs, `None`
     /// for outputs (FMI: initial = calculated, so no start).
     pub start: Option<Value>,
     /// Unit name as declared in UnitDefinitions, or "" for none.
     pub unit: &'static str,
+    /// Lower bound of the accepted range.
     pub min: Bound,
+    /// Upper bound of the accepted range.
     pub max: Bound,
     /// `true` only where +∞ has a meaning (Gauss–Markov τ = ∞ is a random walk); the FMU
     /// rejects non-finite values whatever this says.
     pub allows_infinity: bool,
+    /// What the variable is, with its unit, default and range reasoning.
     pub description: &'static str,
 }
 
-/// Why a value was refused: names the variable, the value and the rule.
-#[derive(Debug, Clone, PartialEq)]
+/// Why a value was refused: names the variable, the value and the rule. Every refusal of
+/// the model is one of these, so a caller can tell which input to change and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{variable} = {value} rejected: {rule}")]
 pub struct ValueError {
+    /// The variable (or argument) refused, by its table name.
     pub variable: String,
+    /// The value as given.
     pub value: String,
+    /// The rule it breaks, e.g. `must be >= 0`.
     pub rule: String,
 }
-
-impl fmt::Display for ValueError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "{} = {} rejected: {}",
-            self.variable, self.value, self.rule
-        )
-    }
-}
-
-impl std::error::Error for ValueError {}
 
 impl Variable {
     /// The accepted range, for display.
@@ -275,9 +294,13 @@ pub fn parse_value(var: &Variable, text: &str) -> Result<Value, ValueError> {
 /// the factor that converts a value in the unit to SI.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BaseUnit {
+    /// Exponent of metres.
     pub m: i32,
+    /// Exponent of seconds.
     pub s: i32,
+    /// Exponent of radians.
     pub rad: i32,
+    /// SI value per unit value.
     pub factor: f64,
 }
 
