@@ -6,6 +6,9 @@
 //! Text is drawn with ab_glyph from DejaVu Sans, embedded in the binary (the `dejavu`
 //! crate; the font's own licence is Bitstream Vera / public domain, see `docs/FONT-LICENSE`),
 //! so figures need no system font. `$INSCOAST_FONT` names another TrueType file to use.
+//!
+//! One concern, the figures of `reproduce`, in one file: each figure is a page of plotters
+//! calls that shares its helpers with the others.
 
 use crate::report::ScenarioResult;
 use crate::study;

@@ -3,6 +3,8 @@
 //! ([`crate::report::ScenarioSummary`] and below) are the file's schema; the README's
 //! "summary.json" section lists it. Keys are written in alphabetical order at every level.
 
+use crate::commands::command_line;
+use crate::output::Staging;
 use crate::report::{ScenarioResult, ScenarioSummary};
 use crate::{params, report, study};
 use anyhow::{Context as _, Result};
@@ -51,7 +53,22 @@ pub struct AlertLimits {
     pub vertical: &'static [f64],
 }
 
-/// `summary.json` for `results` (at least one) as pretty-printed bytes.
+/// Writes `summary.json` of `results` (at least one) into the staging directory, with the
+/// command line of this process.
+pub fn write(
+    st: &Staging,
+    p: &Parameters,
+    results: &[ScenarioResult],
+    elapsed_s: f64,
+    threads: usize,
+) -> Result<()> {
+    st.write(
+        "summary.json",
+        &to_json(p, &command_line(), results, elapsed_s, threads)?,
+    )
+}
+
+/// `summary.json` of `results` (at least one) as pretty-printed bytes.
 pub fn to_json(
     p: &Parameters,
     command: &str,

@@ -3,8 +3,8 @@
 //! error.
 
 use super::{
-    Common, MAX_RECORDED_FINALS, base_parameters, command_line, pool, run_scenarios, runs_parser,
-    seconds_parser, simd_name, spec,
+    Common, MAX_RECORDED_FINALS, base_parameters, pool, run_scenarios, runs_parser, seconds_parser,
+    simd_name, spec,
 };
 use crate::output::{StagedFile, Staging};
 use crate::{params, report, study, summary};
@@ -116,16 +116,7 @@ pub fn run(a: CampaignArgs) -> Result<()> {
         f.commit(&serde_json::to_vec_pretty(&doc)?)?;
     }
     if let Some(st) = staging {
-        st.write(
-            "summary.json",
-            &summary::to_json(
-                &p,
-                &command_line(),
-                &results,
-                elapsed,
-                pool.current_num_threads(),
-            )?,
-        )?;
+        summary::write(&st, &p, &results, elapsed, pool.current_num_threads())?;
         st.write("timeseries.csv", results[0].csv().as_bytes())?;
         let dir = st.commit()?;
         outln!(

@@ -2,8 +2,8 @@
 //! side by side with PAPER.md, with summary.json, the CSV time series and the figures.
 
 use super::{
-    Common, MAX_RECORDED_FINALS, MAX_RECORDED_VALUES, base_parameters, command_line, pool,
-    run_scenarios, runs_parser, seconds_parser, simd_name, spec,
+    Common, MAX_RECORDED_FINALS, MAX_RECORDED_VALUES, base_parameters, pool, run_scenarios,
+    runs_parser, seconds_parser, simd_name, spec,
 };
 use crate::output::Staging;
 use crate::{figures, readme, report, study, summary};
@@ -75,16 +75,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
         readme::write_block(f, "reproduced-table", &readme::reproduced(&p, &results))?;
     }
     if let Some(st) = staging {
-        st.write(
-            "summary.json",
-            &summary::to_json(
-                &p,
-                &command_line(),
-                &results,
-                elapsed,
-                pool.current_num_threads(),
-            )?,
-        )?;
+        summary::write(&st, &p, &results, elapsed, pool.current_num_threads())?;
         for r in &results {
             st.write(
                 &format!("timeseries_{}.csv", r.scenario.name),
