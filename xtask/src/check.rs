@@ -15,7 +15,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use crate::import_run::{self, Record};
+use crate::masters::external;
 use crate::{cargo, package, root, target_dir};
 
 /// The packages of the venv, pinned to the versions this was checked with.
@@ -28,14 +28,6 @@ const REQUIREMENTS: &[&str] = &[
     "dask==2026.11.0",
     "distributed==2026.11.0",
 ];
-
-/// Seed of the master comparisons: not the default, so start values are exercised too.
-const SEED: i32 = 7;
-
-/// Largest difference accepted between a master's value and the Rust import's, relative to
-/// max(1, |value|). The same binary on the same grid should agree bit for bit; the margin
-/// only admits a master that rounds on output.
-const TOLERANCE: f64 = 1e-12;
 
 pub fn test() -> Result<()> {
     let mut clock = Clock::default();
@@ -101,7 +93,7 @@ impl Clock {
         r
     }
 
-    fn report(&self) {
+    pub(crate) fn report(&self) {
         let total: f64 = self.steps.iter().map(|(_, s)| s).sum();
         println!("\nxtask test: wall time per step");
         println!("| step | s |\n|---|---|");
@@ -188,7 +180,7 @@ pub fn masters() -> Result<()> {
     external(&fmu, &venv, &mut clock)
 }
 
-fn banner(title: &str) {
+pub(crate) fn banner(title: &str) {
     println!("\n==== xtask test: {title}");
 }
 
@@ -207,13 +199,13 @@ fn run(title: &str, cmd: &mut Command) -> Result<()> {
 }
 
 /// Runs a command capturing its output; `Err` with both streams if it fails to start.
-fn capture(cmd: &mut Command) -> Result<Output> {
+pub(crate) fn capture(cmd: &mut Command) -> Result<Output> {
     cmd.current_dir(root())
         .output()
         .map_err(|e| anyhow!("cannot start {:?}: {e}", cmd.get_program()))
 }
 
-fn text(o: &Output) -> String {
+pub(crate) fn text(o: &Output) -> String {
     format!(
         "{}{}",
         String::from_utf8_lossy(&o.stdout),
@@ -260,409 +252,4 @@ fn venv() -> Result<PathBuf> {
     }
     fs::write(&marker, wanted).map_err(|e| anyhow!("cannot write {}: {e}", marker.display()))?;
     Ok(bin)
-}
-
-/// Pass/fail bookkeeping of the external checks, each timed.
-struct Tally<'a> {
-    passed: usize,
-    failed: Vec<String>,
-    clock: &'a mut Clock,
-}
-
-impl Tally<'_> {
-    fn check(&mut self, name: &str, f: impl FnOnce() -> Result<String>) {
-        banner(name);
-        match self.clock.time(name, f) {
-            Ok(detail) => {
-                self.passed += 1;
-                println!("PASS {name}: {detail}");
-            }
-            Err(why) => {
-                println!("FAIL {name}: {why:#}");
-                self.failed.push(name.to_string());
-            }
-        }
-    }
-}
-
-fn external(fmu: &Path, bin: &Path, clock: &mut Clock) -> Result<()> {
-    let mut tally = Tally {
-        passed: 0,
-        failed: Vec::new(),
-        clock,
-    };
-    let out_dir = target_dir().join("masters");
-    fs::create_dir_all(&out_dir)
-        .map_err(|e| anyhow!("cannot create {}: {e}", out_dir.display()))?;
-    let py = bin.join("python");
-
-    tally.check("fmpy validate", || {
-        let o = capture(Command::new(bin.join("fmpy")).arg("validate").arg(fmu))?;
-        let t = text(&o);
-        if o.status.success() {
-            Ok(format!("no problems ({})", t.trim()))
-        } else {
-            Err(anyhow!(
-                "{} problem(s):\n{t}",
-                o.status.code().unwrap_or(-1)
-            ))
-        }
-    });
-
-    tally.check("fmutool -check", || {
-        let o = capture(
-            Command::new(bin.join("fmutool"))
-                .arg("-input")
-                .arg(fmu)
-                .arg("-check"),
-        )?;
-        let t = text(&o);
-        fmutool_verdict(o.status.success(), &t)
-    });
-
-    // The reference: the packaged FMU through the own loader, 0.01 s steps, outputs every 0.1 s.
-    let reference = import_run::run(fmu, Some(SEED), 0.01, 2000, 10);
-
-    tally.check("fmpy simulate vs own loader", || {
-        let reference = reference
-            .as_ref()
-            .map_err(|e| anyhow!("reference run: {e:#}"))?;
-        let csv = out_dir.join("fmpy_simulate.csv");
-        let o = capture(
-            Command::new(bin.join("fmpy"))
-                .arg("simulate")
-                .arg(fmu)
-                .args(["--interface-type", "CoSimulation", "--stop-time", "20"])
-                .args(["--output-interval", "0.1", "--start-values", "seed"])
-                .arg(SEED.to_string())
-                .arg("--output-file")
-                .arg(&csv),
-        )?;
-        if !o.status.success() {
-            return Err(anyhow!("fmpy simulate failed:\n{}", text(&o)));
-        }
-        compare(&csv, reference, &grid(0.1, 0, 200))
-    });
-
-    tally.check("fmpy FMU2Slave, 0.037 s steps vs own loader", || {
-        // 0.037 s steps meet the 0.1 s grid every 3.7 s: 3.7, 7.4, 11.1, 14.8, 18.5.
-        let reference = reference
-            .as_ref()
-            .map_err(|e| anyhow!("reference run: {e:#}"))?;
-        let csv = out_dir.join("fmpy_0037.csv");
-        masters_py(&py, "fmpy", fmu, &csv, "0.037", "18.5", "100")?;
-        compare(&csv, reference, &grid(3.7, 1, 5))
-    });
-
-    tally.check("libcosimpy vs own loader", || {
-        let reference = reference
-            .as_ref()
-            .map_err(|e| anyhow!("reference run: {e:#}"))?;
-        let csv = out_dir.join("libcosim.csv");
-        masters_py(&py, "libcosim", fmu, &csv, "0.01", "20", "10")?;
-        compare(&csv, reference, &grid(0.1, 1, 200))
-    });
-
-    tally.check("examples/fmpy_single_run.py", || {
-        let o = capture(
-            Command::new(&py)
-                .arg(root().join("examples").join("fmpy_single_run.py"))
-                .arg(fmu),
-        )?;
-        let t = text(&o);
-        if o.status.success() && t.contains("horizontal") {
-            Ok(t.lines().nth(1).unwrap_or("").trim().to_string())
-        } else {
-            Err(anyhow!("failed ({}):\n{t}", o.status))
-        }
-    });
-
-    tally.check("Dask campaign (2 workers, 50 runs) vs native CLI", || {
-        dask_check(&py, fmu, &out_dir)
-    });
-
-    tally.clock.report();
-    println!(
-        "\nexternal FMI checks (fmpy, fmutool, libcosimpy, Dask):\nmasters: {} passed, {} failed",
-        tally.passed,
-        tally.failed.len()
-    );
-    if tally.failed.is_empty() {
-        Ok(())
-    } else {
-        Err(anyhow!(
-            "external checks failed: {}",
-            tally.failed.join(", ")
-        ))
-    }
-}
-
-/// Runs of the Dask check: 50 runs over 2 workers (the campaign issue's figure).
-const DASK_RUNS: &str = "50";
-
-/// The distributed path, proven: the same 50 runs by the native CLI (`inscoast campaign
-/// --dump-final`) and by `examples/dask_campaign.py` (fmpy on 2 Dask workers), compared run
-/// by run by `examples/check_final_errors.py` to 1e-12 m.
-/// Runs `xtask/masters.py MASTER` on `fmu` with the test seed, stepping `step` s up to
-/// `stop` s and writing every `every`-th IMU-grid point to `csv`.
-fn masters_py(
-    py: &Path,
-    master: &str,
-    fmu: &Path,
-    csv: &Path,
-    step: &str,
-    stop: &str,
-    every: &str,
-) -> Result<()> {
-    let o = capture(
-        Command::new(py)
-            .arg(root().join("xtask").join("masters.py"))
-            .arg(master)
-            .arg(fmu)
-            .arg(csv)
-            .args(["--seed", &SEED.to_string(), "--step", step, "--stop", stop])
-            .args(["--every", every]),
-    )?;
-    if o.status.success() {
-        Ok(())
-    } else {
-        Err(anyhow!("masters.py {master} failed:\n{}", text(&o)))
-    }
-}
-
-fn dask_check(py: &Path, fmu: &Path, out_dir: &Path) -> Result<String> {
-    let examples = root().join("examples");
-    for script in ["dask_campaign.py", "check_final_errors.py"] {
-        let path = examples.join(script);
-        if !path.exists() {
-            return Err(anyhow!("{} is missing", path.display()));
-        }
-    }
-    let checker = examples.join("check_final_errors.py");
-    let native = out_dir.join("native_final.json");
-    let dask = out_dir.join("dask_final.json");
-    let _ = fs::remove_file(&native);
-    let _ = fs::remove_file(&dask);
-    let common = ["--seed", "1", "--runs", DASK_RUNS, "--duration-s", "20"];
-    let o = capture(
-        cargo()
-            .args([
-                "run",
-                "--release",
-                "--quiet",
-                "-p",
-                "inscoast-cli",
-                "--",
-                "campaign",
-            ])
-            .args(common)
-            .arg("--dump-final")
-            .arg(&native),
-    )?;
-    if !o.status.success() {
-        return Err(anyhow!("inscoast campaign failed:\n{}", text(&o)));
-    }
-    let o = capture(
-        Command::new(py)
-            .arg(examples.join("dask_campaign.py"))
-            .arg("--fmu")
-            .arg(fmu)
-            .args(common)
-            .args(["--workers", "2", "--out"])
-            .arg(&dask),
-    )?;
-    if !o.status.success() {
-        return Err(anyhow!("dask_campaign.py failed:\n{}", text(&o)));
-    }
-    let o = capture(
-        Command::new(py)
-            .arg(&checker)
-            .arg(&native)
-            .arg(&dask)
-            .args(["--tol", "1e-12"]),
-    )?;
-    let t = text(&o);
-    if o.status.success() {
-        let lines: Vec<&str> = t.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
-        Ok(lines.join("; "))
-    } else {
-        Err(anyhow!("native and Dask runs differ:\n{t}"))
-    }
-}
-
-/// fmutool prefixes each line with its level (`INFO     | …`, `ERROR    | …`): pass only on
-/// a zero exit, no ERROR or WARNING line, and its own "No semantic error" verdict.
-fn fmutool_verdict(exit_ok: bool, out: &str) -> Result<String> {
-    let bad: Vec<&str> = out
-        .lines()
-        .filter(|l| {
-            let level = l.split('|').next().unwrap_or("").trim();
-            matches!(level, "ERROR" | "WARNING" | "CRITICAL")
-        })
-        .collect();
-    let verdict = out.lines().find(|l| l.contains("No semantic error"));
-    match verdict {
-        Some(v) if exit_ok && bad.is_empty() => {
-            Ok(v.split('|').nth(1).unwrap_or(v).trim().to_string())
-        }
-        _ => Err(anyhow!(
-            "exit ok = {exit_ok}, {} error/warning line(s):\n{out}",
-            bad.len()
-        )),
-    }
-}
-
-/// The times `k · step_s` for k in `first..=last`: the rows a master must have written.
-fn grid(step_s: f64, first: u32, last: u32) -> Vec<f64> {
-    (first..=last).map(|k| f64::from(k) * step_s).collect()
-}
-
-/// Compares a master's CSV with the reference run at every CSV row whose time the reference
-/// recorded; every output column of the table and every time of `expected` must be there.
-fn compare(csv: &Path, reference: &Record, expected: &[f64]) -> Result<String> {
-    let content =
-        fs::read_to_string(csv).map_err(|e| anyhow!("cannot read {}: {e}", csv.display()))?;
-    let mut lines = content.lines();
-    let header: Vec<String> = lines
-        .next()
-        .context("empty CSV")?
-        .split(',')
-        .map(|h| h.trim().trim_matches('"').to_string())
-        .collect();
-    let col_of = |name: &str| header.iter().position(|h| h == name);
-    let time_col = col_of("time").context("no time column")?;
-    let cols: Vec<(usize, usize)> = reference
-        .columns
-        .iter()
-        .enumerate()
-        .map(|(ri, v)| {
-            col_of(v.name)
-                .map(|ci| (ri, ci))
-                .with_context(|| format!("column {} missing in {}", v.name, csv.display()))
-        })
-        .collect::<Result<_, _>>()?;
-    let same = |a: f64, b: f64| (a - b).abs() < 1e-9 * a.abs().max(1.0);
-    let mut seen = vec![false; expected.len()];
-    let (mut rows, mut values, mut exact, mut worst) = (0usize, 0usize, true, 0.0f64);
-    for (n, line) in lines.enumerate() {
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        let num = |i: usize| -> Result<f64> {
-            let f = fields
-                .get(i)
-                .with_context(|| format!("row {n}: too few fields"))?;
-            match *f {
-                "True" | "true" => Ok(1.0),
-                "False" | "false" => Ok(0.0),
-                s => s
-                    .parse()
-                    .map_err(|_| anyhow!("row {n}: {s:?} is not a number")),
-            }
-        };
-        let t = num(time_col)?;
-        let Some((rt, rv)) = reference.rows.iter().find(|(rt, _)| same(*rt, t)) else {
-            continue;
-        };
-        for &(ri, ci) in &cols {
-            let (want, got) = (rv[ri], num(ci)?);
-            if want.to_bits() != got.to_bits() {
-                exact = false;
-                let d = (want - got).abs() / want.abs().max(1.0);
-                worst = worst.max(d);
-                if d > TOLERANCE || d.is_nan() {
-                    return Err(anyhow!(
-                        "{} at t = {rt} s: master {got:e}, reference {want:e} (relative difference {d:e} > {TOLERANCE:e})",
-                        reference.columns[ri].name
-                    ));
-                }
-            }
-            values += 1;
-        }
-        for (i, e) in expected.iter().enumerate() {
-            seen[i] |= same(*e, t);
-        }
-        rows += 1;
-    }
-    let missing: Vec<String> = expected
-        .iter()
-        .zip(&seen)
-        .filter(|(_, s)| !**s)
-        .map(|(t, _)| format!("{t}"))
-        .collect();
-    if !missing.is_empty() {
-        return Err(anyhow!(
-            "{}: {} of the {} expected times missing (t = {} s)",
-            csv.display(),
-            missing.len(),
-            expected.len(),
-            missing.join(", ")
-        ));
-    }
-    Ok(if exact {
-        format!(
-            "{rows} times × {} outputs = {values} values, all bit-identical",
-            cols.len()
-        )
-    } else {
-        format!("{rows} times, {values} values, largest relative difference {worst:e}")
-    })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn compare_passes_identical_values_and_fails_a_differing_one() {
-        let columns = crate::import_run::output_columns();
-        let row = |t: f64, x: f64| (t, vec![x; columns.len()]);
-        let reference = Record {
-            columns: columns.clone(),
-            rows: (0..=10)
-                .map(|k| row(k as f64 * 0.1, 1.5 + k as f64))
-                .collect(),
-        };
-        let csv = |bump: f64| {
-            let mut s = std::iter::once("time".to_string())
-                .chain(columns.iter().map(|v| format!("\"{}\"", v.name)))
-                .collect::<Vec<_>>()
-                .join(",");
-            for k in 0..=10 {
-                let x = 1.5 + k as f64 + if k == 7 { bump } else { 0.0 };
-                s.push_str(&format!("\n{}", k as f64 * 0.1));
-                for _ in &columns {
-                    s.push_str(&format!(",{x:?}"));
-                }
-            }
-            let p = std::env::temp_dir().join(format!("xtask-compare-{bump}.csv"));
-            fs::write(&p, s).unwrap();
-            p
-        };
-        let all = grid(0.1, 0, 10);
-        let ok = compare(&csv(0.0), &reference, &all).unwrap();
-        assert!(ok.contains("bit-identical"), "{ok}");
-        let err = compare(&csv(1e-6), &reference, &all)
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains("t = 0.7"), "{err}");
-        // Below the tolerance: passes, but not as bit-identical.
-        let near = compare(&csv(1e-14), &reference, &all).unwrap();
-        assert!(near.contains("largest relative difference"), "{near}");
-        // A time the master should have written but did not fails the check.
-        let err = compare(&csv(0.0), &reference, &grid(0.1, 0, 11))
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains("1 of the 12 expected times missing"), "{err}");
-    }
-
-    #[test]
-    fn fmutool_findings_fail_the_check() {
-        let good = "INFO     | This FMU seems to be compliant with FMI-2.0.\n\
-                    INFO     | No semantic error against the FMI-2 standard.";
-        assert!(fmutool_verdict(true, good).is_ok());
-        let bad = "ERROR    | Variable 'x': causality='output' and variability='fixed'\n\
-                   ERROR    | 1 semantic error(s) against the FMI-2 standard.";
-        assert!(fmutool_verdict(true, bad).is_err());
-        assert!(fmutool_verdict(false, good).is_err());
-        assert!(fmutool_verdict(true, "INFO     | nothing checked").is_err());
-    }
 }

@@ -14,6 +14,7 @@ mod check;
 // Loads the packaged FMU and calls its C API.
 #[allow(unsafe_code)]
 mod import_run;
+mod masters;
 mod memcheck;
 mod package;
 mod readme;
