@@ -6,10 +6,10 @@ use crate::laws::{self, Site};
 use crate::linear::{Case, LinearModel};
 use crate::mc::{self, config_with, record, samples_at};
 use crate::{ALPHA_CLOSED_FORM, ALPHA_GROWTH, Verdict};
+use inscoast::Truth;
 use inscoast::earth::{G0_MPS2, OMEGA_IE_RPS, Terms};
 use inscoast::mutation::Defect;
 use inscoast::stats::{chi2_sf, fit_line};
-use inscoast::truth::Truth;
 use inscoast::{NavErrors, Parameters, Run, Source};
 use nalgebra::Vector3;
 
@@ -756,7 +756,7 @@ pub fn sensor_error_series(
     run_index: u64,
     n: usize,
 ) -> (Vec<f64>, Vec<f64>) {
-    use inscoast::imu_error::ImuErrors;
+    use inscoast::ImuErrors;
     use inscoast::mechanization::ImuSample;
     use inscoast::rng::Streams;
     let mut streams = Streams::new(cfg.seed, run_index);

@@ -6,8 +6,8 @@
 //!
 //! No α: deterministic.
 
+use inscoast::CoordinatedTurn;
 use inscoast::sim::Simulation;
-use inscoast::truth::CoordinatedTurn;
 use inscoast::{ModelConfig, Parameters};
 use model_description::{Inputs, Outputs};
 

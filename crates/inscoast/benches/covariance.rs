@@ -11,7 +11,7 @@ fn bench(c: &mut Criterion) {
     let cfg = ModelConfig::new(&Parameters::default()).expect("default parameters");
     let mut warm = Companion::new(&cfg, SourceSet::ALL);
     assert_eq!(warm.state_dimension(), 15);
-    let truth = inscoast::truth::Truth::new(&cfg);
+    let truth = inscoast::Truth::new(&cfg);
     let state = *truth.state();
     let here = inscoast::earth::Local::new(state.lat_rad, state.height_m, &Default::default());
     let f_n = -here.gravity_ned_mps2;
@@ -32,7 +32,7 @@ fn bench(c: &mut Criterion) {
         ..Default::default()
     };
     let turn_cfg = ModelConfig::new(&pt).expect("turn parameters");
-    let mut truth = inscoast::truth::Truth::new(&turn_cfg);
+    let mut truth = inscoast::Truth::new(&turn_cfg);
     let points: Vec<_> = (0..1000)
         .map(|_| {
             let s = truth.advance(turn_cfg.dt_s);

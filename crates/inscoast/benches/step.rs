@@ -4,7 +4,7 @@
 //! this CPU has (4 lanes SSE2/AVX2, 8 lanes AVX-512), reported per run-sample.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use inscoast::run::RunBatch;
+use inscoast::RunBatch;
 use inscoast::simd::{Kernel, LaneArray, Lanes, SimdPath, dispatch};
 use inscoast::{ModelConfig, Parameters, Run, SourceSet};
 use std::hint::black_box;

@@ -1,6 +1,6 @@
 //! Covariance companion: the linearised error-state model of the INS, propagated exactly
 //! over each step. It predicts the mean and covariance of the navigation errors that the
-//! nonlinear Monte Carlo ([`crate::run`]) produces — per source and in total — and the
+//! nonlinear Monte Carlo ([`crate::Run`]) produces — per source and in total — and the
 //! probability that the horizontal error exceeds an alert limit.
 //!
 //! # Error state (NED, SI units)

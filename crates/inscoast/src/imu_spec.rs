@@ -3,7 +3,7 @@
 //! Datasheets state IMU noise in the Allan-variance terms of IEEE Std 952-1997 (gyros) and
 //! IEEE Std 1293-2018 (accelerometers): angle / velocity random walk N (°/√h, m/s/√h), bias
 //! instability (°/h, µg) and rate random walk K (°/h/√h). The model knows three processes
-//! per sensor (see [`crate::config`]): white noise of density N, a first-order Gauss–Markov
+//! per sensor (see [`crate::SensorNoise`]): white noise of density N, a first-order Gauss–Markov
 //! bias (steady-state σ, correlation time T) and a random-walk bias of density K.
 //! [`to_processes`] is the one conversion between the two.
 //!

@@ -1,13 +1,18 @@
 //! inscoast: free-inertial error propagation of a low-cost MEMS strapdown INS coasting after
 //! GNSS loss, after Felux, Rippl & Grosch (DLR).
 //!
-//! A truth and an INS mechanization run side by side in the NED frame ([`mechanization`],
-//! [`earth`]); the INS is fed samples corrupted by the named error sources ([`imu_error`],
-//! [`init_error`], [`source`]; datasheet terms and IMU presets in [`imu_spec`]) from
-//! deterministic per-source streams ([`rng`]); [`run`] gives INS − truth. [`covariance`] predicts the same errors analytically; [`stats`] and
-//! [`campaign`] turn many runs into the study's numbers; [`sim`] is the stepped model the FMU
-//! wraps. Parameters come from the one variable table, [`model_description`]. [`simd`] picks
-//! the instruction set batched runs use at run time; it holds the crate's only `unsafe`.
+//! A truth ([`Truth`]) and an INS mechanization ([`mechanization`], [`earth`]) run side by
+//! side in the NED frame; the INS is fed samples corrupted by the named error sources
+//! ([`Source`], [`ImuErrors`]; datasheet terms and IMU presets in [`imu_spec`]) from
+//! deterministic per-source streams ([`rng`]); a [`Run`] gives INS − truth. [`covariance`]
+//! predicts the same errors analytically; [`stats`] and [`campaign`] turn many runs into the
+//! study's numbers; [`integrity`] estimates small exceedance probabilities; [`sim`] is the
+//! stepped model the FMU wraps. Parameters come from the one variable table,
+//! [`model_description`], and are checked into a [`ModelConfig`]. [`simd`] picks the
+//! instruction set batched runs use at run time; it holds the crate's only `unsafe`.
+//!
+//! The root re-exports what a user of the model needs; the modules that stay public are the
+//! ones with more to navigate (the engine, the companion, the Earth model, the statistics).
 //!
 //! # Example
 //!
@@ -43,17 +48,17 @@
 #![deny(unsafe_code)]
 #![deny(missing_docs)]
 
-pub mod attitude;
+mod attitude;
 #[allow(missing_docs)]
 pub mod campaign;
-pub mod config;
+mod config;
 #[allow(missing_docs)]
 pub mod covariance;
 pub mod earth;
 #[allow(missing_docs)]
-pub mod imu_error;
+mod imu_error;
 pub mod imu_spec;
-pub mod init_error;
+mod init_error;
 #[allow(missing_docs)]
 pub mod integrity;
 #[allow(missing_docs)]
@@ -63,25 +68,27 @@ pub mod mutation;
 #[allow(missing_docs)]
 pub mod rng;
 #[allow(missing_docs)]
-pub mod run;
+mod run;
 #[allow(missing_docs)]
 pub mod sim;
 #[allow(unsafe_code, missing_docs)]
 pub mod simd;
-pub mod source;
+mod source;
 pub mod stats;
-pub mod truth;
+mod truth;
 
 pub use campaign::{
     Axis, CampaignSpec, CampaignStats, Component, Crossing, Scenario, TimeStats, run_campaign,
     scenario_config,
 };
-pub use config::{ModelConfig, SensorNoise, Trajectory};
+pub use config::{ConfigError, ModelConfig, SensorNoise, Trajectory};
 pub use covariance::{NavMoments, Prediction, predict};
+pub use imu_error::{ImuErrors, ImuLanes, TriadErrors};
 pub use imu_spec::{PRESETS, Preset, preset};
 pub use model_description::{Parameters, Value, ValueError};
-pub use run::{NavErrors, Run};
+pub use run::{NavErrors, Run, RunBatch, RunState};
 pub use sim::Simulation;
 pub use simd::SimdPath;
-pub use source::{Source, SourceSet};
+pub use source::{N_SOURCES, Source, SourceSet};
 pub use stats::{JarqueBera, Moments};
+pub use truth::{CoordinatedTurn, Truth};

@@ -182,7 +182,7 @@ pub type Curve = Vec<(f64, f64)>;
 
 /// Static error series of one axis (x) of one sensor, from the library's error model.
 fn series(cfg: &ModelConfig, gyro: bool, run: u64, n: usize) -> Vec<f64> {
-    use inscoast::imu_error::ImuErrors;
+    use inscoast::ImuErrors;
     use inscoast::mechanization::ImuSample;
     use inscoast::rng::Streams;
     use nalgebra::Vector3;
