@@ -12,7 +12,10 @@
 //! - `scaling`: the campaign engine's scaling table (10³–10⁶ runs, 1 and 2 threads).
 
 mod check;
+// Loads the packaged FMU and calls its C API.
+#[allow(unsafe_code)]
 mod import_run;
+mod masters;
 mod memcheck;
 mod package;
 mod readme;
@@ -67,12 +70,12 @@ fn main() -> ExitCode {
         Some("memcheck") if args.len() == 1 => memcheck::memcheck(),
         Some("readme") if args.len() == 1 => readme::readme(),
         Some("scaling") if args.len() == 1 => scaling::scaling(),
-        _ => Err(USAGE.to_string()),
+        _ => Err(anyhow::anyhow!(USAGE)),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("xtask: error: {e}");
+            eprintln!("xtask: error: {e:#}");
             ExitCode::FAILURE
         }
     }

@@ -15,18 +15,20 @@ const THREADS: [usize; 2] = [1, 2];
 /// Coasting time per run (s).
 const DURATION_S: &str = "1";
 
-pub fn scaling() -> Result<(), String> {
+pub fn scaling() -> anyhow::Result<()> {
     let st = cargo()
         .args(["build", "--release", "--quiet", "-p", "inscoast-cli"])
         .status()
-        .map_err(|e| format!("cargo build: {e}"))?;
+        .map_err(|e| anyhow::anyhow!("cargo build: {e}"))?;
     if !st.success() {
-        return Err("cargo build -p inscoast-cli failed".into());
+        return Err(anyhow::anyhow!("cargo build -p inscoast-cli failed"));
     }
     let exe = target_dir().join("release").join("inscoast");
     let time = std::path::Path::new("/usr/bin/time");
     if !time.exists() {
-        return Err("/usr/bin/time is needed for the maximum resident memory (GNU time)".into());
+        return Err(anyhow::anyhow!(
+            "/usr/bin/time is needed for the maximum resident memory (GNU time)"
+        ));
     }
     let mut rows = vec![
         format!(
@@ -49,17 +51,19 @@ pub fn scaling() -> Result<(), String> {
                     DURATION_S,
                 ])
                 .output()
-                .map_err(|e| format!("{}: {e}", exe.display()))?;
+                .map_err(|e| anyhow::anyhow!("{}: {e}", exe.display()))?;
             let wall = t0.elapsed().as_secs_f64();
             let err = String::from_utf8_lossy(&o.stderr);
             if !o.status.success() {
-                return Err(format!("{runs} runs on {threads} threads: {err}"));
+                return Err(anyhow::anyhow!("{runs} runs on {threads} threads: {err}"));
             }
             let kb: f64 = err
                 .lines()
                 .find_map(|l| l.strip_prefix("maxrss_kb="))
                 .and_then(|v| v.trim().parse().ok())
-                .ok_or_else(|| format!("no maximum RSS in /usr/bin/time's output: {err}"))?;
+                .ok_or_else(|| {
+                    anyhow::anyhow!("no maximum RSS in /usr/bin/time's output: {err}")
+                })?;
             let row = format!(
                 "| {runs} | {threads} | {wall:.2} | {:.0} | {:.3e} | {:.1} |",
                 runs as f64 / wall,

@@ -11,9 +11,11 @@
 //!   would have written, bit for bit (only `command`, `threads` and `compute_time_s` of
 //!   `summary.json` describe the merging invocation).
 
-use crate::output::{StagedFile, Staging};
+use super::{Common, base_parameters, progress};
+use crate::output::{StagedFile, Staging, say};
 use crate::report::{self, ScenarioResult};
-use crate::{params, say};
+use crate::{params, summary};
+use anyhow::{Result, anyhow};
 use inscoast::Parameters;
 use inscoast::campaign::{
     BLOCK_RUNS, CampaignPartial, CampaignSpec, Scenario, StreamError, TimeStats, memory_plan,
@@ -93,26 +95,26 @@ pub fn streamed(
     pool: &rayon::ThreadPool,
     staging: Option<&Staging>,
     table_rows: usize,
-) -> Result<ScenarioResult, String> {
-    let cfg = scenario_config(p, &scenario).map_err(|e| e.to_string())?;
+) -> Result<ScenarioResult> {
+    let cfg = scenario_config(p, &scenario).map_err(|e| anyhow!("{e}"))?;
     let plan = pool
         .install(|| memory_plan(spec, cfg.dt_s, false))
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| anyhow!("{e}"))?;
     let len = plan.output_times as usize;
     let mut csv = match staging {
         Some(st) => {
             let f = std::fs::File::create(st.path("timeseries.csv"))
-                .map_err(|e| format!("writing timeseries.csv: {e}"))?;
+                .map_err(|e| anyhow!("writing timeseries.csv: {e}"))?;
             let mut w = std::io::BufWriter::new(f);
             w.write_all(report::CSV_HEADER.as_bytes())
-                .map_err(|e| format!("writing timeseries.csv: {e}"))?;
+                .map_err(|e| anyhow!("writing timeseries.csv: {e}"))?;
             Some(w)
         }
         None => None,
     };
     let mut rows: Vec<TimeStats> = Vec::new();
     let mut j = 0usize;
-    let pb = crate::progress(spec.runs);
+    let pb = progress(spec.runs);
     pb.set_message(scenario.label.clone());
     let mut sink = |t: &TimeStats| -> Result<(), String> {
         if let Some(w) = csv.as_mut() {
@@ -129,15 +131,15 @@ pub fn streamed(
     pb.finish_and_clear();
     let (mut stats, _) = result.map_err(|e| match (&e, p.likely_culprit()) {
         (StreamError::Campaign(v), Some(c)) if v.rule.starts_with("must be finite") => {
-            format!("{e}; likely parameter: {c}")
+            anyhow!("{e}; likely parameter: {c}")
         }
-        _ => e.to_string(),
+        _ => anyhow!("{e}"),
     })?;
     if let Some(w) = csv {
         w.into_inner()
-            .map_err(|e| format!("writing timeseries.csv: {e}"))?
+            .map_err(|e| anyhow!("writing timeseries.csv: {e}"))?
             .sync_all()
-            .map_err(|e| format!("writing timeseries.csv: {e}"))?;
+            .map_err(|e| anyhow!("writing timeseries.csv: {e}"))?;
     }
     stats.series = rows;
     Ok(ScenarioResult {
@@ -157,22 +159,22 @@ pub fn write(
     runs: Range<u64>,
     file: &Path,
     pool: &rayon::ThreadPool,
-) -> Result<(), String> {
+) -> Result<()> {
     let out = StagedFile::new(file, "--partial")?;
-    let cfg = scenario_config(p, &scenario).map_err(|e| e.to_string())?;
+    let cfg = scenario_config(p, &scenario).map_err(|e| anyhow!("{e}"))?;
     let spec = CampaignSpec {
         runs: runs.end,
         ..spec.clone()
     };
     let t0 = Instant::now();
-    let pb = crate::progress(runs.end - runs.start);
+    let pb = progress(runs.end - runs.start);
     let partial = pool
         .install(|| run_partial(&cfg, &spec, runs.clone(), &|k| pb.inc(k)))
         .map_err(|e| match p.likely_culprit() {
             Some(c) if e.rule.starts_with("must be finite") => {
-                format!("{e}; likely parameter: {c}")
+                anyhow!("{e}; likely parameter: {c}")
             }
-            _ => e.to_string(),
+            _ => anyhow!("{e}"),
         })?;
     pb.finish_and_clear();
     let elapsed = t0.elapsed().as_secs_f64();
@@ -184,7 +186,7 @@ pub fn write(
         scenario,
         partial,
     };
-    let bytes = postcard::to_stdvec(&doc).map_err(|e| format!("--partial: {e}"))?;
+    let bytes = postcard::to_stdvec(&doc).map_err(|e| anyhow!("--partial: {e}"))?;
     out.commit(&bytes)?;
     say(&format!(
         "inscoast campaign: runs {}..{} of {} × {} s: {elapsed:.3} s on {} threads; partial statistics in {} ({} bytes)\n",
@@ -199,14 +201,14 @@ pub fn write(
     Ok(())
 }
 
-fn read(file: &Path) -> Result<PartialFile, String> {
+fn read(file: &Path) -> Result<PartialFile> {
     let shown = file.display();
-    let bytes = std::fs::read(file).map_err(|e| format!("--merge {shown}: {e}"))?;
+    let bytes = std::fs::read(file).map_err(|e| anyhow!("--merge {shown}: {e}"))?;
     let doc: PartialFile = postcard::from_bytes(&bytes).map_err(|e| {
-        format!("--merge {shown}: not a partial of `inscoast campaign --run-range` ({e})")
+        anyhow!("--merge {shown}: not a partial of `inscoast campaign --run-range` ({e})")
     })?;
     if doc.format != FORMAT {
-        return Err(format!(
+        return Err(anyhow!(
             "--merge {shown}: format {:?}, expected {FORMAT:?}",
             doc.format
         ));
@@ -222,11 +224,11 @@ pub fn merge(
     out: Option<&Path>,
     configured: bool,
     pool: &rayon::ThreadPool,
-) -> Result<(), String> {
+) -> Result<()> {
     if configured {
-        return Err(
-            "--merge: the configuration comes from the partials; drop --seed, --set, --imu, --only, --off, --duration-s, --output-interval-s and --runs".into(),
-        );
+        return Err(anyhow!(
+            "--merge: the configuration comes from the partials; drop --seed, --set, --imu, --only, --off, --duration-s, --output-interval-s and --runs"
+        ));
     }
     let staging = out.map(Staging::new).transpose()?;
     let t0 = Instant::now();
@@ -250,7 +252,7 @@ pub fn merge(
             None
         };
         if let Some(what) = differs {
-            return Err(format!(
+            return Err(anyhow!(
                 "--merge {}: its {what} differ from those of {} (partials of one campaign only)",
                 f.display(),
                 files[0].display()
@@ -259,24 +261,29 @@ pub fn merge(
     }
     let inputs = head.inputs.clone();
     let scenario = head.scenario.clone();
-    let p = crate::base_parameters(&crate::Common {
+    let set = inputs
+        .set
+        .iter()
+        .map(|a| params::assignment(a).map_err(|e| anyhow!("--merge: --set {a}: {e}")))
+        .collect::<Result<Vec<_>>>()?;
+    let p = base_parameters(&Common {
         seed: inputs.seed,
         threads: None,
-        set: inputs.set.clone(),
+        set,
         imu: inputs.imu.clone(),
     })?;
     let resolved = params::as_json(&p).to_string();
     if resolved != head.parameters {
-        return Err(format!(
+        return Err(anyhow!(
             "--merge {}: its parameters do not follow from its inputs in this build",
             files[0].display()
         ));
     }
-    let cfg = scenario_config(&p, &scenario).map_err(|e| e.to_string())?;
+    let cfg = scenario_config(&p, &scenario).map_err(|e| anyhow!("{e}"))?;
     let n = docs.len();
     let stats = pool
         .install(|| merge_partials(docs.into_iter().map(|d| d.partial).collect()))
-        .map_err(|e| format!("--merge: {e}"))?;
+        .map_err(|e| anyhow!("--merge: {e}"))?;
     let elapsed = t0.elapsed().as_secs_f64();
     let r = ScenarioResult {
         scenario,
@@ -294,16 +301,7 @@ pub fn merge(
     ));
     if let Some(st) = staging {
         let results = vec![r];
-        st.write(
-            "summary.json",
-            &crate::summary_json(
-                &p,
-                &crate::command_line(),
-                &results,
-                elapsed,
-                pool.current_num_threads(),
-            )?,
-        )?;
+        summary::write(&st, &p, &results, elapsed, pool.current_num_threads())?;
         st.write("timeseries.csv", results[0].csv().as_bytes())?;
         let dir = st.commit()?;
         say(&format!(

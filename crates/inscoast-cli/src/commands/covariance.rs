@@ -3,9 +3,13 @@
 //! [`inscoast::covariance::predict`]. No random numbers: the numbers are the linearised
 //! model's exact moments, the reference the Monte Carlo is checked against.
 
-use crate::study;
+use super::{Common, base_parameters, seconds_parser};
+use crate::{params, study};
+use anyhow::{Result, anyhow};
+use clap::Args;
 use inscoast::ModelConfig;
 use inscoast::campaign::Scenario;
+use inscoast::campaign::scenario_config;
 use inscoast::covariance::{HORIZON_S, NavMoments, predict};
 use std::fmt::Write as _;
 
@@ -14,14 +18,14 @@ const MAX_ROWS: f64 = 100_000.0;
 
 /// Output times 0, Δ, 2Δ, …, T (the last one exactly T); refused beyond the companion's
 /// horizon or [`MAX_ROWS`] rows.
-pub fn times(duration_s: f64, interval_s: f64) -> Result<Vec<f64>, String> {
+pub fn times(duration_s: f64, interval_s: f64) -> Result<Vec<f64>> {
     if duration_s > HORIZON_S {
-        return Err(format!(
+        return Err(anyhow!(
             "--duration-s {duration_s}: must be at most {HORIZON_S} s, the covariance companion's horizon (its linearised variance overflows beyond about 55 h)"
         ));
     }
     if duration_s / interval_s > MAX_ROWS {
-        return Err(format!(
+        return Err(anyhow!(
             "--interval-s {interval_s}: gives more than {MAX_ROWS} rows over {duration_s} s; use at least {} s",
             duration_s / MAX_ROWS
         ));
@@ -81,8 +85,8 @@ fn header(first: &str) -> String {
 }
 
 /// The printed report: totals at every time, then each source alone at the final time.
-pub fn report(cfg: &ModelConfig, scenario: &Scenario, times_s: &[f64]) -> Result<String, String> {
-    let pred = predict(cfg, times_s, scenario.sources).map_err(|e| e.to_string())?;
+pub fn report(cfg: &ModelConfig, scenario: &Scenario, times_s: &[f64]) -> Result<String> {
+    let pred = predict(cfg, times_s, scenario.sources)?;
     let mut o = String::new();
     let names: Vec<&str> = pred.sources.iter().map(|s| s.name()).collect();
     let _ = writeln!(
@@ -116,4 +120,31 @@ pub fn report(cfg: &ModelConfig, scenario: &Scenario, times_s: &[f64]) -> Result
         }
     }
     Ok(o)
+}
+
+#[derive(Args)]
+pub struct CovarianceArgs {
+    /// Coasting time (s).
+    #[arg(long, default_value_t = study::DURATION_S, value_name = "T", value_parser = seconds_parser, allow_negative_numbers = true)]
+    pub duration_s: f64,
+    /// Interval of the printed table (s).
+    #[arg(long, default_value_t = 1.0, value_name = "DT", value_parser = seconds_parser, allow_negative_numbers = true)]
+    pub interval_s: f64,
+    /// Only these sources (names as for `campaign --only`). Default: every source.
+    #[arg(long, value_name = "LIST", value_parser = params::source_list)]
+    pub only: Option<params::SourceList>,
+    /// Switch these sources off (names as for `campaign --only`).
+    #[arg(long, value_name = "LIST", value_parser = params::source_list)]
+    pub off: Option<params::SourceList>,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+pub fn run(a: CovarianceArgs) -> Result<()> {
+    let p = base_parameters(&a.common)?;
+    let scenario = params::selection(a.only.as_ref(), a.off.as_ref());
+    let cfg = scenario_config(&p, &scenario)?;
+    let times = times(a.duration_s, a.interval_s)?;
+    out!("{}", report(&cfg, &scenario, &times)?);
+    Ok(())
 }

@@ -3,8 +3,10 @@
 //! risk, protection levels from the covariance companion with their IS check, the printed
 //! report, `integrity.json` and the two figures.
 
+use crate::commands::{Common, base_parameters, command_line, pool, progress};
 use crate::output::Staging;
-use crate::{Common, base_parameters, command_line, params, pool, progress, say, study};
+use crate::output::say;
+use crate::{params, study};
 use clap::Args;
 use inscoast::campaign::{Axis, scenario_config};
 use inscoast::covariance::predict;
@@ -93,11 +95,11 @@ pub struct IntegrityArgs {
     #[arg(long, default_value_t = 0.1, value_name = "A")]
     defensive: f64,
     /// Only these sources (names as for `campaign --only`).
-    #[arg(long, value_name = "LIST")]
-    only: Option<String>,
+    #[arg(long, value_name = "LIST", value_parser = params::source_list)]
+    only: Option<params::SourceList>,
     /// Switch these sources off (names as for `campaign --only`).
-    #[arg(long, value_name = "LIST")]
-    off: Option<String>,
+    #[arg(long, value_name = "LIST", value_parser = params::source_list)]
+    off: Option<params::SourceList>,
     /// Directory for integrity.json and the figures.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -404,8 +406,8 @@ fn fmt_p(p: f64) -> String {
 }
 
 pub fn run(a: IntegrityArgs) -> Result<(), String> {
-    let p = base_parameters(&a.common)?;
-    let scenario = params::selection(a.only.as_deref(), a.off.as_deref())?;
+    let p = base_parameters(&a.common).map_err(|e| format!("{e:#}"))?;
+    let scenario = params::selection(a.only.as_ref(), a.off.as_ref());
     let cfg = scenario_config(&p, &scenario).map_err(|e| e.to_string())?;
     let h_limits = parse_list("--limit-m", &a.limit_m, true)?;
     let v_limits = parse_list("--vertical-limit-m", &a.vertical_limit_m, true)?;
@@ -439,10 +441,15 @@ pub fn run(a: IntegrityArgs) -> Result<(), String> {
     }
     let figures = a.out.is_some() && !a.no_figures && !a.readme_table;
     if figures {
-        crate::figures::init_font()?;
+        crate::figures::init_font().map_err(|e| format!("{e:#}"))?;
     }
-    let staging = a.out.as_deref().map(Staging::new).transpose()?;
-    let pool = pool(&a.common)?;
+    let staging = a
+        .out
+        .as_deref()
+        .map(Staging::new)
+        .transpose()
+        .map_err(|e| format!("{e:#}"))?;
+    let pool = pool(&a.common).map_err(|e| format!("{e:#}"))?;
     let t0 = Instant::now();
     let last = *samples.last().expect("checked");
     let lin = Linearisation::new(&cfg, last).map_err(|e| e.to_string())?;
@@ -572,12 +579,15 @@ pub fn run(a: IntegrityArgs) -> Result<(), String> {
     }
     if let Some(st) = staging {
         let bytes = serde_json::to_vec_pretty(&doc).map_err(|e| format!("integrity.json: {e}"))?;
-        st.write("integrity.json", &bytes)?;
+        st.write("integrity.json", &bytes)
+            .map_err(|e| format!("{e:#}"))?;
         let mut n = 1;
         if figures {
-            n += crate::integrity_figures::draw(&st.path(""), &doc)?.len();
+            n += crate::integrity_figures::draw(&st.path(""), &doc)
+                .map_err(|e| format!("{e:#}"))?
+                .len();
         }
-        let dir = st.commit()?;
+        let dir = st.commit().map_err(|e| format!("{e:#}"))?;
         say(&format!("\nwrote {n} files to {}\n", dir.display()));
     }
     Ok(())
