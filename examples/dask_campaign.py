@@ -16,6 +16,15 @@ each machine (with fmpy installed), then pass ``--scheduler tcp://host:8786``. T
 is read here and shipped to the workers, so they need no shared file system.
 
 Needs: ``pip install fmpy "dask[distributed]"``.
+
+Integrity (importance-sampling) runs: ``python examples/dask_campaign.py integrity --runs N
+[--plain-runs P] --out DIR -- ARGS...`` splits the run indices into ranges aligned to the
+estimator's chunks of 16 runs, runs ``inscoast integrity --runs N ARGS --run-range A..B
+--partial FILE`` for each range on a worker (the binary is shipped to the workers) and merges
+the partials here with ``inscoast integrity --merge``: each run's likelihood ratio travels
+with its events in the chunk sums, and DIR/integrity.json is byte for byte the one of
+``inscoast integrity --runs N ARGS --out DIR`` on one machine. ``integrity-check`` runs both
+on a small configuration and compares them.
 """
 
 import argparse
@@ -94,6 +103,11 @@ def run_one(run_index, fmu_bytes, seed, duration_s, step_s, assignments):
 
 
 def main(argv=None):
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["integrity"]:
+        return integrity_main(argv[1:])
+    if argv[:1] == ["integrity-check"]:
+        return integrity_check(argv[1:])
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--fmu", default="target/fmu/InsCoast.fmu", help="path of InsCoast.fmu (cargo xtask fmu)")
     ap.add_argument("--runs", type=int, default=50, help="number of runs, run indices 0..N-1")
@@ -148,6 +162,159 @@ def main(argv=None):
     os.replace(tmp, a.out)
     print(f"{a.runs} runs of {a.duration_s} s on {workers} Dask workers in "
           f"{time.perf_counter() - t0:.1f} s -> {a.out}")
+    return 0
+
+
+# --- Integrity runs: inscoast integrity --run-range / --merge on Dask ---------------------
+
+# The estimator sums runs in chunks of this many (inscoast::campaign::CHUNK_RUNS); a range
+# must not split one.
+CHUNK_RUNS = 16
+
+# Per worker process: binary digest -> path of the executable written there.
+_BINARIES = {}
+
+
+def _binary(blob):
+    """Writes the shipped inscoast binary once per worker process; returns its path."""
+    key = hashlib.sha256(blob).hexdigest()
+    if key not in _BINARIES:
+        d = tempfile.mkdtemp(prefix="inscoast-bin-")
+        path = os.path.join(d, "inscoast")
+        with open(path, "wb") as f:
+            f.write(blob)
+        os.chmod(path, 0o755)
+        _BINARIES[key] = path
+    return _BINARIES[key]
+
+
+def integrity_ranges(total_runs, tasks):
+    """Splits run indices 0..total_runs into at most ``tasks`` chunk-aligned ranges."""
+    chunks = -(-total_runs // CHUNK_RUNS)
+    tasks = max(1, min(tasks, chunks))
+    cuts = [CHUNK_RUNS * (chunks * i // tasks) for i in range(tasks)] + [total_runs]
+    return [(a, b) for a, b in zip(cuts, cuts[1:]) if a < b]
+
+
+def run_integrity_range(blob, args, lo, hi):
+    """One range on a worker: the partial file's bytes (and the range, for the merge)."""
+    import subprocess
+
+    exe = _binary(blob)
+    with tempfile.TemporaryDirectory(prefix="inscoast-part-") as d:
+        part = os.path.join(d, "partial.json")
+        cmd = [exe, "integrity", *args, "--threads", "1", "--run-range", f"{lo}..{hi}", "--partial", part]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        if r.returncode != 0:
+            raise RuntimeError(f"runs {lo}..{hi}: {r.stderr.strip()}")
+        with open(part, "rb") as f:
+            return lo, hi, f.read()
+
+
+def run_integrity(inscoast, args, total_runs, out, tasks, scheduler=None, workers=2, merge_args=()):
+    """Runs ``inscoast integrity ARGS`` as chunk-aligned run ranges on Dask and merges them
+    into ``out`` with ``inscoast integrity --merge``; returns the number of workers."""
+    import subprocess
+
+    from dask.distributed import Client, LocalCluster
+
+    with open(inscoast, "rb") as f:
+        blob = f.read()
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.WARNING)
+        client = Client(cluster)
+    try:
+        shipped = client.scatter(blob, broadcast=True)
+        futures = [client.submit(run_integrity_range, shipped, list(args), lo, hi, pure=False)
+                   for lo, hi in integrity_ranges(total_runs, tasks)]
+        parts = client.gather(futures)
+        n_workers = len(client.scheduler_info()["workers"])
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    with tempfile.TemporaryDirectory(prefix="inscoast-merge-") as d:
+        files = []
+        for lo, hi, data in parts:
+            path = os.path.join(d, f"runs-{lo}-{hi}.json")
+            with open(path, "wb") as f:
+                f.write(data)
+            files.append(path)
+        r = subprocess.run([inscoast, "integrity", "--merge", *files, "--out", out, *merge_args],
+                           capture_output=True, text=True)
+        if r.returncode != 0:
+            raise RuntimeError(f"merge: {r.stderr.strip()}")
+    return n_workers
+
+
+def _split_passthrough(argv):
+    if "--" in argv:
+        i = argv.index("--")
+        return argv[:i], argv[i + 1:]
+    return argv, []
+
+
+def integrity_main(argv):
+    """``integrity [options] -- ARGS``: ARGS go to every ``inscoast integrity`` range."""
+    own, rest = _split_passthrough(argv)
+    ap = argparse.ArgumentParser(prog="dask_campaign.py integrity",
+                                 description="inscoast integrity run ranges on Dask, merged bit for bit")
+    ap.add_argument("--inscoast", default="target/release/inscoast", help="the inscoast binary (shipped to the workers)")
+    ap.add_argument("--runs", type=int, default=4000, help="IS runs per limit (inscoast integrity --runs)")
+    ap.add_argument("--plain-runs", type=int, default=0, help="plain Monte Carlo runs (--plain-runs)")
+    ap.add_argument("--tasks", type=int, default=0, help="run ranges (default: 4 per worker)")
+    ap.add_argument("--scheduler", default=None, help="address of a running Dask scheduler")
+    ap.add_argument("--workers", type=int, default=2, help="worker processes of the LocalCluster")
+    ap.add_argument("--no-figures", action="store_true", help="merge without the figures")
+    ap.add_argument("--out", required=True, help="directory for integrity.json")
+    a = ap.parse_args(own)
+    if a.runs < 2 or a.plain_runs < 0 or a.plain_runs == 1:
+        ap.error(f"--runs {a.runs} / --plain-runs {a.plain_runs}: runs >= 2, plain runs 0 or >= 2")
+    if any(x in ("--run-range", "--partial", "--merge", "--out", "--runs", "--plain-runs") for x in rest):
+        ap.error("ARGS after -- must not contain --runs, --plain-runs, --run-range, --partial, --merge or --out")
+    args = ["--runs", str(a.runs), "--plain-runs", str(a.plain_runs), *rest]
+    t0 = time.perf_counter()
+    n = run_integrity(a.inscoast, args, max(a.runs, a.plain_runs), a.out,
+                      a.tasks or 4 * (a.workers if not a.scheduler else 8), a.scheduler, a.workers,
+                      ["--no-figures"] if a.no_figures else [])
+    print(f"inscoast integrity {' '.join(args)}: run ranges on {n} Dask workers, merged in "
+          f"{time.perf_counter() - t0:.1f} s -> {a.out}/integrity.json")
+    return 0
+
+
+def integrity_check(argv):
+    """Runs a small integrity configuration on one machine and as Dask run ranges (two
+    workers of a LocalCluster) and checks that the two integrity.json are the same bytes."""
+    import subprocess
+
+    ap = argparse.ArgumentParser(prog="dask_campaign.py integrity-check")
+    ap.add_argument("--inscoast", default="target/release/inscoast")
+    a = ap.parse_args(argv)
+    args = ["--duration-s", "3", "--runs", "70", "--plain-runs", "90", "--limit-m", "2",
+            "--vertical-limit-m", "1", "--risk", "1e-3"]
+    with tempfile.TemporaryDirectory(prefix="inscoast-check-") as d:
+        one, dask_out = os.path.join(d, "one"), os.path.join(d, "dask")
+        r = subprocess.run([a.inscoast, "integrity", *args, "--no-figures", "--out", one],
+                           capture_output=True, text=True)
+        if r.returncode != 0:
+            raise RuntimeError(f"one-machine run: {r.stderr.strip()}")
+        t0 = time.perf_counter()
+        # 6 ranges of unequal length, the last ending at the plain runs' 90.
+        n = run_integrity(a.inscoast, args, 90, dask_out, 6, merge_args=["--no-figures"])
+        with open(os.path.join(one, "integrity.json"), "rb") as f:
+            want = f.read()
+        with open(os.path.join(dask_out, "integrity.json"), "rb") as f:
+            got = f.read()
+    if got != want:
+        print("integrity-check: the Dask run ranges' merged integrity.json differs from the one-machine run's",
+              file=sys.stderr)
+        return 1
+    print(f"integrity-check: merged integrity.json of 6 run ranges on {n} Dask workers equals the "
+          f"one-machine run's, {len(want)} bytes ({time.perf_counter() - t0:.1f} s)")
     return 0
 
 

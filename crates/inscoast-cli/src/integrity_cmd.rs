@@ -3,6 +3,8 @@
 //! risk, protection levels from the covariance companion with their IS check, the printed
 //! report, `integrity.json` and the two figures.
 
+mod split;
+
 use crate::output::Staging;
 use crate::{Common, base_parameters, command_line, params, pool, progress, say, study};
 use clap::Args;
@@ -10,10 +12,10 @@ use inscoast::campaign::{Axis, scenario_config};
 use inscoast::covariance::predict;
 use inscoast::integrity::{
     self, CoastTime, Estimate, Event, IsSpec, KOverride, Linearisation, MixtureOptions, Proposal,
-    ProposalOptions, ProtectionLevel, coast_time_at_risk, protection_levels, run_set,
+    ProposalOptions, ProtectionLevel, RunSet, coast_time_at_risk, protection_levels, run_set,
 };
-use inscoast::{ModelConfig, SourceSet};
-use serde::Serialize;
+use inscoast::{ModelConfig, Parameters, SourceSet};
+use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -107,6 +109,21 @@ pub struct IntegrityArgs {
     /// Print only the coast-time table in the README's markdown form.
     #[arg(long)]
     readme_table: bool,
+    /// Run only runs A..B of every run set (A a multiple of 16; B one, or the last run) and
+    /// write their sums to --partial, for --merge on another machine or later.
+    #[arg(long, value_name = "A..B", requires = "partial", conflicts_with_all = ["out", "readme_table"])]
+    run_range: Option<String>,
+    /// File for the sums of --run-range.
+    #[arg(long, value_name = "FILE", requires = "run_range")]
+    partial: Option<PathBuf>,
+    /// Combine partial files whose --run-range cover every run once into the integrity.json
+    /// (and figures) one run of the same configuration writes; needs --out.
+    #[arg(long, value_name = "FILE", num_args = 1.., requires = "out", conflicts_with_all = [
+        "run_range", "runs", "duration_s", "times", "interval_s", "limit_m", "vertical_limit_m",
+        "risk", "k_factor", "plain_runs", "no_pl_check", "directions", "defensive", "only", "off",
+        "readme_table", "seed", "set", "imu",
+    ])]
+    merge: Vec<PathBuf>,
     #[command(flatten)]
     common: Common,
 }
@@ -317,19 +334,18 @@ pub struct ProposalRow {
     pub weight_max: f64,
 }
 
-/// integrity.json.
+/// integrity.json: the results alone, the same bytes for a configuration and seed however
+/// the runs were computed (threads, machines, run ranges merged); how they were computed
+/// is in [`RunRecord`].
 #[derive(Debug, Clone, Serialize)]
 pub struct IntegrityDoc {
     pub tool: String,
-    pub command: String,
     pub seed: u64,
     /// Importance-sampling runs per limit.
     pub runs: u64,
     pub plain_runs: u64,
     pub duration_s: f64,
     pub imu_rate_hz: f64,
-    pub threads: usize,
-    pub compute_time_s: f64,
     pub active_sources: Vec<&'static str>,
     pub estimates: Vec<EstimateRow>,
     pub coast_time_at_risk: Vec<CoastRow>,
@@ -403,96 +419,276 @@ fn fmt_p(p: f64) -> String {
     }
 }
 
-pub fn run(a: IntegrityArgs) -> Result<(), String> {
-    let p = base_parameters(&a.common)?;
-    let scenario = params::selection(a.only.as_deref(), a.off.as_deref())?;
+/// integrity_run.json: how integrity.json was computed.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunRecord {
+    /// Name and version of the binary.
+    pub tool: String,
+    /// The command line (for a merge: the merge's; the partials' are in `partials`).
+    pub command: String,
+    /// Worker threads.
+    pub threads: usize,
+    /// Wall time of the runs (s); for a merge, the sum over its partials.
+    pub compute_time_s: f64,
+    /// For a merge: each partial's run range, command and compute time.
+    pub partials: Vec<serde_json::Value>,
+}
+
+/// Everything a run's results depend on: what a partial records and a merge rebuilds from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Settings {
+    /// `--seed` (a partial records the seed in effect).
+    pub seed: Option<u32>,
+    /// `--set NAME=VALUE`, in order.
+    pub set: Vec<String>,
+    /// `--imu` preset.
+    pub imu: Option<String>,
+    /// `--only` sources.
+    pub only: Option<String>,
+    /// `--off` sources.
+    pub off: Option<String>,
+    /// `--runs`: IS runs per run set.
+    pub runs: u64,
+    /// `--duration-s` (s).
+    pub duration_s: f64,
+    /// `--times` (s), as given.
+    pub times: Option<String>,
+    /// `--interval-s` (s).
+    pub interval_s: f64,
+    /// `--limit-m` (m), as given.
+    pub limit_m: String,
+    /// `--vertical-limit-m` (m), as given.
+    pub vertical_limit_m: String,
+    /// `--risk`, as given.
+    pub risk: Vec<f64>,
+    /// `--k-factor`, as given.
+    pub k_factor: Option<String>,
+    /// `--plain-runs`.
+    pub plain_runs: u64,
+    /// `--no-pl-check`.
+    pub no_pl_check: bool,
+    /// `--directions`.
+    pub directions: usize,
+    /// `--defensive`.
+    pub defensive: f64,
+}
+
+impl Settings {
+    fn of(a: &IntegrityArgs) -> Self {
+        Self {
+            seed: a.common.seed,
+            set: a.common.set.clone(),
+            imu: a.common.imu.clone(),
+            only: a.only.clone(),
+            off: a.off.clone(),
+            runs: a.runs,
+            duration_s: a.duration_s,
+            times: a.times.clone(),
+            interval_s: a.interval_s,
+            limit_m: a.limit_m.clone(),
+            vertical_limit_m: a.vertical_limit_m.clone(),
+            risk: a.risk.clone(),
+            k_factor: a.k_factor.clone(),
+            plain_runs: a.plain_runs,
+            no_pl_check: a.no_pl_check,
+            directions: a.directions,
+            defensive: a.defensive,
+        }
+    }
+}
+
+/// What a job is for.
+#[derive(Debug, Clone)]
+pub enum JobKind {
+    /// The estimates of one alert limit.
+    Limit,
+    /// Plain Monte Carlo of every limit.
+    Plain,
+    /// The IS check of a protection level (m) at the last time, for an integrity risk.
+    Check {
+        /// The level checked (m).
+        level_m: f64,
+        /// Its integrity risk.
+        risk: f64,
+    },
+}
+
+/// One run set of the command.
+#[derive(Debug, Clone)]
+pub struct Job {
+    /// Shown in the progress bar and in partial files.
+    pub label: String,
+    /// What its estimates are for.
+    pub kind: JobKind,
+    /// Axis of its limit (plain Monte Carlo: every limit; the field is unused).
+    pub axis: Axis,
+    /// Its runs, times and limits.
+    pub spec: IsSpec,
+    /// `None`: the nominal measure (plain Monte Carlo).
+    pub proposal: Option<Arc<Proposal>>,
+}
+
+/// The configuration, derived quantities and run sets of one integrity command, before
+/// any run: deterministic for its [`Settings`].
+pub struct Prepared {
+    /// The parameters after `--imu`, `--set` and `--seed`.
+    pub params: Parameters,
+    /// The model configuration of the source selection.
+    pub cfg: Arc<ModelConfig>,
+    /// Estimate times (s).
+    pub times: Vec<f64>,
+    /// Horizontal alert limits (m).
+    pub h_limits: Vec<f64>,
+    /// Vertical alert limits (m).
+    pub v_limits: Vec<f64>,
+    /// Integrity risks, descending.
+    pub risks: Vec<f64>,
+    /// Protection levels at every time and risk.
+    pub pls: Vec<ProtectionLevel>,
+    /// Mixture settings.
+    pub opt: MixtureOptions,
+    /// The run sets: the limits, then plain Monte Carlo, then the protection-level checks.
+    pub jobs: Vec<Job>,
+}
+
+impl Prepared {
+    /// Run indices span `0..total_runs()` over every job.
+    pub fn total_runs(&self) -> u64 {
+        self.jobs.iter().map(|j| j.spec.runs).max().unwrap_or(0)
+    }
+}
+
+/// Derives the configuration, protection levels, linearisation and every job's proposal.
+pub fn prepare(s: &Settings) -> Result<Prepared, String> {
+    let common = Common {
+        seed: s.seed,
+        threads: None,
+        set: s.set.clone(),
+        imu: s.imu.clone(),
+    };
+    let p = base_parameters(&common)?;
+    let scenario = params::selection(s.only.as_deref(), s.off.as_deref())?;
     let cfg = scenario_config(&p, &scenario).map_err(|e| e.to_string())?;
-    let h_limits = parse_list("--limit-m", &a.limit_m, true)?;
-    let v_limits = parse_list("--vertical-limit-m", &a.vertical_limit_m, true)?;
+    let h_limits = parse_list("--limit-m", &s.limit_m, true)?;
+    let v_limits = parse_list("--vertical-limit-m", &s.vertical_limit_m, true)?;
     if h_limits.is_empty() && v_limits.is_empty() {
         return Err("--limit-m and --vertical-limit-m: at least one alert limit is needed".into());
     }
-    let times = match &a.times {
-        Some(s) => parse_list("--times", s, false)?,
-        None => default_times(a.duration_s, a.interval_s),
+    let times = match &s.times {
+        Some(t) => parse_list("--times", t, false)?,
+        None => default_times(s.duration_s, s.interval_s),
     };
-    let k = k_override(a.k_factor.as_deref())?;
-    let mut risks = a.risk.clone();
+    let k = k_override(s.k_factor.as_deref())?;
+    let mut risks = s.risk.clone();
     risks.sort_by(|x, y| y.total_cmp(x));
     risks.dedup();
     let opt = MixtureOptions {
-        directions: a.directions,
-        defensive: a.defensive,
+        directions: s.directions,
+        defensive: s.defensive,
         ..Default::default()
     };
     let spec = IsSpec {
-        runs: a.runs,
+        runs: s.runs,
         times_s: times.clone(),
         horizontal_limits_m: h_limits.clone(),
         vertical_limits_m: v_limits.clone(),
     };
     let samples = spec.samples(cfg.dt_s).map_err(|e| e.to_string())?;
-    // Protection levels first: they check the K override before any run.
+    // Protection levels first: they check the K override before the linearisation.
     let mut pls = Vec::new();
     for &r in &risks {
         pls.extend(protection_levels(&cfg, &times, r, k).map_err(|e| e.to_string())?);
     }
-    let figures = a.out.is_some() && !a.no_figures && !a.readme_table;
-    if figures {
-        crate::figures::init_font()?;
-    }
-    let staging = a.out.as_deref().map(Staging::new).transpose()?;
-    let pool = pool(&a.common)?;
-    let t0 = Instant::now();
     let last = *samples.last().expect("checked");
     let lin = Linearisation::new(&cfg, last).map_err(|e| e.to_string())?;
-    let n_limits = (h_limits.len() + v_limits.len()) as u64;
-    let n_checks = if a.no_pl_check {
-        0
-    } else {
-        2 * risks.len() as u64
-    };
-    let pb = progress(a.runs * (n_limits + n_checks) + a.plain_runs);
-    pb.set_message("importance sampling");
-    let ests = pool
-        .install(|| integrity::estimate_limits(&cfg, &lin, &spec, &opt, &|k| pb.inc(k)))
-        .map_err(|e| e.to_string())?;
-    let plain = if a.plain_runs > 0 {
-        pb.set_message("plain Monte Carlo");
-        let ps = IsSpec {
-            runs: a.plain_runs,
-            ..spec.clone()
-        };
-        Some(
-            pool.install(|| run_set(&cfg, &ps, None, &|k| pb.inc(k)))
-                .map_err(|e| e.to_string())?,
-        )
-    } else {
-        None
-    };
-    // The IS check of the protection levels at the last time.
-    let mut checks = Vec::new();
-    if !a.no_pl_check {
-        pb.set_message("protection levels");
+    let mut jobs: Vec<Job> = integrity::limit_plans(&cfg, &lin, &spec, &opt)
+        .map_err(|e| e.to_string())?
+        .into_iter()
+        .map(|lp| Job {
+            label: format!("{} {} m", axis_name(lp.axis), lp.limit_m),
+            kind: JobKind::Limit,
+            axis: lp.axis,
+            spec: lp.spec,
+            proposal: Some(lp.proposal),
+        })
+        .collect();
+    if s.plain_runs > 0 {
+        jobs.push(Job {
+            label: "plain Monte Carlo".into(),
+            kind: JobKind::Plain,
+            axis: Axis::Horizontal,
+            spec: IsSpec {
+                runs: s.plain_runs,
+                ..spec.clone()
+            },
+            proposal: None,
+        });
+    }
+    if !s.no_pl_check {
         let t_last = *times.last().expect("checked");
         for pl in pls.iter().filter(|x| (x.time_s - t_last).abs() < 1e-9) {
             for (axis, level) in [(Axis::Horizontal, pl.hpl_m), (Axis::Vertical, pl.vpl_m)] {
                 if level.is_nan() || level <= 0.0 {
                     continue;
                 }
-                checks.push(pl_check(
-                    &cfg, &lin, &opt, axis, level, t_last, last, pl.risk, a.runs, &pool, &pb,
-                )?);
+                let proposal = Proposal::new(
+                    &lin,
+                    axis,
+                    level,
+                    &ProposalOptions {
+                        directions: opt.directions,
+                        defensive: opt.defensive,
+                        crossing_samples: vec![last],
+                    },
+                )
+                .map_err(|e| e.to_string())?;
+                let (h, v) = match axis {
+                    Axis::Horizontal => (vec![level], vec![]),
+                    Axis::Vertical => (vec![], vec![level]),
+                };
+                jobs.push(Job {
+                    label: format!(
+                        "{} protection level {level} m, risk {}",
+                        axis_name(axis),
+                        pl.risk
+                    ),
+                    kind: JobKind::Check {
+                        level_m: level,
+                        risk: pl.risk,
+                    },
+                    axis,
+                    spec: IsSpec {
+                        runs: s.runs,
+                        times_s: vec![t_last],
+                        horizontal_limits_m: h,
+                        vertical_limits_m: v,
+                    },
+                    proposal: Some(Arc::new(proposal)),
+                });
             }
         }
     }
-    pb.finish_and_clear();
-    let elapsed = t0.elapsed().as_secs_f64();
-    // Companion: Gaussian P_at.
-    let pred = predict(&cfg, &times, SourceSet::ALL).map_err(|e| e.to_string())?;
+    Ok(Prepared {
+        params: p,
+        cfg,
+        times,
+        h_limits,
+        v_limits,
+        risks,
+        pls,
+        opt,
+        jobs,
+    })
+}
+
+/// integrity.json from the run sets of `prep.jobs` (same order).
+pub fn assemble(prep: &Prepared, sets: &[RunSet]) -> Result<IntegrityDoc, String> {
+    let cfg = &prep.cfg;
+    let times = &prep.times;
+    let pred = predict(cfg, times, SourceSet::ALL).map_err(|e| e.to_string())?;
     let mut companion = Vec::new();
     for m in pred.total() {
-        for &l in &h_limits {
+        for &l in &prep.h_limits {
             companion.push(CompanionRow {
                 axis: "horizontal",
                 limit_m: l,
@@ -500,7 +696,7 @@ pub fn run(a: IntegrityArgs) -> Result<(), String> {
                 p: m.prob_horizontal_exceeds(l),
             });
         }
-        for &l in &v_limits {
+        for &l in &prep.v_limits {
             companion.push(CompanionRow {
                 axis: "vertical",
                 limit_m: l,
@@ -510,48 +706,74 @@ pub fn run(a: IntegrityArgs) -> Result<(), String> {
         }
     }
     let mut estimates = Vec::new();
+    let mut plain_rows = Vec::new();
     let mut coast = Vec::new();
     let mut proposals = Vec::new();
-    for le in &ests {
-        estimates.extend(
-            le.set
-                .estimates
-                .iter()
-                .map(|e| EstimateRow::of(e, "importance_sampling")),
-        );
-        let by = le.set.series(le.axis, le.limit_m, Event::By);
-        for &r in &risks {
-            coast.push(CoastRow::of(&coast_time_at_risk(&by, r, Z95)));
+    let mut checks = Vec::new();
+    for (job, set) in prep.jobs.iter().zip(sets) {
+        match job.kind {
+            JobKind::Limit => {
+                let prop = job.proposal.as_ref().expect("limit jobs have a proposal");
+                let limit_m = prop.limit_m;
+                estimates.extend(
+                    set.estimates
+                        .iter()
+                        .map(|e| EstimateRow::of(e, "importance_sampling")),
+                );
+                let by = set.series(job.axis, limit_m, Event::By);
+                for &r in &prep.risks {
+                    coast.push(CoastRow::of(&coast_time_at_risk(&by, r, Z95)));
+                }
+                proposals.push(ProposalRow {
+                    axis: axis_name(job.axis),
+                    limit_m,
+                    crossing_times_s: prop
+                        .crossing_samples
+                        .iter()
+                        .map(|&k| k as f64 * cfg.dt_s)
+                        .collect(),
+                    components: prop.n_components(),
+                    directions: prep.opt.directions,
+                    defensive: prep.opt.defensive,
+                    weight_mean: set.weight_mean,
+                    weight_se: set.weight_se,
+                    weight_max: set.weight_max,
+                });
+            }
+            JobKind::Plain => plain_rows.extend(
+                set.estimates
+                    .iter()
+                    .map(|e| EstimateRow::of(e, "plain_monte_carlo")),
+            ),
+            JobKind::Check { level_m, risk, .. } => {
+                let e = set.series(job.axis, level_m, Event::At)[0];
+                let p_hi = e.interval(Z95).1;
+                checks.push(PlCheckRow {
+                    axis: axis_name(job.axis),
+                    time_s: e.time_s,
+                    risk,
+                    level_m,
+                    p: e.p,
+                    rel_se: e.rel_se(),
+                    ess: e.ess,
+                    p_hi,
+                    holds: p_hi <= risk,
+                });
+            }
         }
-        proposals.push(ProposalRow {
-            axis: axis_name(le.axis),
-            limit_m: le.limit_m,
-            crossing_times_s: le.crossing_times_s.clone(),
-            components: le.n_components,
-            directions: opt.directions,
-            defensive: opt.defensive,
-            weight_mean: le.set.weight_mean,
-            weight_se: le.set.weight_se,
-            weight_max: le.set.weight_max,
-        });
     }
-    if let Some(pl) = &plain {
-        estimates.extend(
-            pl.estimates
-                .iter()
-                .map(|e| EstimateRow::of(e, "plain_monte_carlo")),
-        );
-    }
-    let doc = IntegrityDoc {
+    estimates.extend(plain_rows);
+    Ok(IntegrityDoc {
         tool: format!("inscoast {}", env!("CARGO_PKG_VERSION")),
-        command: command_line(),
         seed: cfg.seed,
-        runs: a.runs,
-        plain_runs: a.plain_runs,
+        runs: prep.jobs.first().map_or(0, |j| j.spec.runs),
+        plain_runs: prep
+            .jobs
+            .iter()
+            .find(|j| matches!(j.kind, JobKind::Plain))
+            .map_or(0, |j| j.spec.runs),
         duration_s: *times.last().expect("checked"),
-        imu_rate_hz: p.imu_rate_hz,
-        threads: pool.current_num_threads(),
-        compute_time_s: elapsed,
+        imu_rate_hz: prep.params.imu_rate_hz,
         active_sources: inscoast::Source::ALL
             .iter()
             .filter(|s| cfg.active(**s))
@@ -560,22 +782,37 @@ pub fn run(a: IntegrityArgs) -> Result<(), String> {
         estimates,
         coast_time_at_risk: coast,
         companion,
-        protection_levels: pls.iter().map(PlRow::of).collect(),
+        protection_levels: prep.pls.iter().map(PlRow::of).collect(),
         protection_level_checks: checks,
         proposals,
-        parameters: params::as_json(&p),
-    };
-    if a.readme_table {
-        say(&markdown_table(&doc));
+        parameters: params::as_json(&prep.params),
+    })
+}
+
+/// Writes integrity.json, integrity_run.json and (unless `no_figures`) the figures, and
+/// prints the report (or the README table).
+pub fn write_outputs(
+    doc: &IntegrityDoc,
+    record: &RunRecord,
+    cfg: &ModelConfig,
+    staging: Option<Staging>,
+    figures: bool,
+    readme_table: bool,
+) -> Result<(), String> {
+    if readme_table {
+        say(&markdown_table(doc));
     } else {
-        say(&report(&doc, &cfg, elapsed));
+        say(&report(doc, cfg, record));
     }
     if let Some(st) = staging {
-        let bytes = serde_json::to_vec_pretty(&doc).map_err(|e| format!("integrity.json: {e}"))?;
+        let bytes = serde_json::to_vec_pretty(doc).map_err(|e| format!("integrity.json: {e}"))?;
         st.write("integrity.json", &bytes)?;
-        let mut n = 1;
+        let bytes =
+            serde_json::to_vec_pretty(record).map_err(|e| format!("integrity_run.json: {e}"))?;
+        st.write("integrity_run.json", &bytes)?;
+        let mut n = 2;
         if figures {
-            n += crate::integrity_figures::draw(&st.path(""), &doc)?.len();
+            n += crate::integrity_figures::draw(&st.path(""), doc)?.len();
         }
         let dir = st.commit()?;
         say(&format!("\nwrote {n} files to {}\n", dir.display()));
@@ -583,62 +820,45 @@ pub fn run(a: IntegrityArgs) -> Result<(), String> {
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
-fn pl_check(
-    cfg: &Arc<ModelConfig>,
-    lin: &Linearisation,
-    opt: &MixtureOptions,
-    axis: Axis,
-    level_m: f64,
-    t_s: f64,
-    k: u64,
-    risk: f64,
-    runs: u64,
-    pool: &rayon::ThreadPool,
-    pb: &indicatif::ProgressBar,
-) -> Result<PlCheckRow, String> {
-    let prop = Arc::new(
-        Proposal::new(
-            lin,
-            axis,
-            level_m,
-            &ProposalOptions {
-                directions: opt.directions,
-                defensive: opt.defensive,
-                crossing_samples: vec![k],
-            },
-        )
-        .map_err(|e| e.to_string())?,
-    );
-    let (h, v) = match axis {
-        Axis::Horizontal => (vec![level_m], vec![]),
-        Axis::Vertical => (vec![], vec![level_m]),
+pub fn run(a: IntegrityArgs) -> Result<(), String> {
+    if !a.merge.is_empty() {
+        let out = a.out.as_deref().ok_or("--merge: needs --out DIR")?;
+        return split::merge(&a.merge, out, a.no_figures, &a.common);
+    }
+    let settings = Settings::of(&a);
+    if let (Some(range), Some(path)) = (a.run_range.as_deref(), a.partial.as_deref()) {
+        return split::partial(&settings, range, path, &a.common);
+    }
+    let figures = a.out.is_some() && !a.no_figures && !a.readme_table;
+    if figures {
+        crate::figures::init_font()?;
+    }
+    let staging = a.out.as_deref().map(Staging::new).transpose()?;
+    let pool = pool(&a.common)?;
+    let t0 = Instant::now();
+    let prep = prepare(&settings)?;
+    let pb = progress(prep.jobs.iter().map(|j| j.spec.runs).sum());
+    let mut sets = Vec::with_capacity(prep.jobs.len());
+    for job in &prep.jobs {
+        pb.set_message(job.label.clone());
+        sets.push(
+            pool.install(|| run_set(&prep.cfg, &job.spec, job.proposal.as_ref(), &|k| pb.inc(k)))
+                .map_err(|e| format!("{}: {e}", job.label))?,
+        );
+    }
+    pb.finish_and_clear();
+    let record = RunRecord {
+        tool: format!("inscoast {}", env!("CARGO_PKG_VERSION")),
+        command: command_line(),
+        threads: pool.current_num_threads(),
+        compute_time_s: t0.elapsed().as_secs_f64(),
+        partials: Vec::new(),
     };
-    let spec = IsSpec {
-        runs,
-        times_s: vec![t_s],
-        horizontal_limits_m: h,
-        vertical_limits_m: v,
-    };
-    let set = pool
-        .install(|| run_set(cfg, &spec, Some(&prop), &|n| pb.inc(n)))
-        .map_err(|e| e.to_string())?;
-    let e = set.series(axis, level_m, Event::At)[0];
-    let p_hi = e.interval(Z95).1;
-    Ok(PlCheckRow {
-        axis: axis_name(axis),
-        time_s: e.time_s,
-        risk,
-        level_m,
-        p: e.p,
-        rel_se: e.rel_se(),
-        ess: e.ess,
-        p_hi,
-        holds: p_hi <= risk,
-    })
+    let doc = assemble(&prep, &sets)?;
+    write_outputs(&doc, &record, &prep.cfg, staging, figures, a.readme_table)
 }
 
-fn report(doc: &IntegrityDoc, cfg: &ModelConfig, elapsed: f64) -> String {
+fn report(doc: &IntegrityDoc, cfg: &ModelConfig, record: &RunRecord) -> String {
     let mut o = String::new();
     let _ = writeln!(
         o,
@@ -652,8 +872,8 @@ fn report(doc: &IntegrityDoc, cfg: &ModelConfig, elapsed: f64) -> String {
         } else {
             doc.active_sources.join(", ")
         },
-        elapsed,
-        doc.threads
+        record.compute_time_s,
+        record.threads
     );
     let _ = writeln!(
         o,

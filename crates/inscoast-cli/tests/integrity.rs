@@ -142,3 +142,218 @@ fn bad_integrity_input_is_one_line() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+/// A small configuration with every kind of run set: two IS limits, plain Monte Carlo of a
+/// different run count (so the run indices end at 90, not at the IS runs' 70) and the IS
+/// checks of the protection levels.
+const SPLIT: [&str; 14] = [
+    "integrity",
+    "--duration-s",
+    "3",
+    "--runs",
+    "70",
+    "--plain-runs",
+    "90",
+    "--limit-m",
+    "2",
+    "--vertical-limit-m",
+    "1",
+    "--risk",
+    "1e-3",
+    "--no-figures",
+];
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("inscoast-split-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn ok(cmd: &mut Command) -> String {
+    let out = cmd.output().expect("binary runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn partial(dir: &std::path::Path, range: &str, extra: &[&str]) -> std::path::PathBuf {
+    let f = dir.join(format!("part-{}.json", range.replace("..", "-")));
+    ok(bin()
+        .args(&SPLIT[..SPLIT.len() - 1])
+        .args(extra)
+        .args(["--run-range", range, "--partial"])
+        .arg(&f));
+    f
+}
+
+#[test]
+fn partials_merge_to_the_bytes_of_one_run() {
+    let dir = scratch("merge");
+    ok(bin().args(SPLIT).arg("--out").arg(dir.join("one")));
+    let one = std::fs::read(dir.join("one/integrity.json")).unwrap();
+    let doc: serde_json::Value = serde_json::from_slice(&one).unwrap();
+    // Not trivially equal: the runs hit, under shifted proposals and plain sampling.
+    let methods = ["importance_sampling", "plain_monte_carlo"];
+    for m in methods {
+        assert!(
+            doc["estimates"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|e| e["method"] == m && e["p"].as_f64().unwrap() > 0.0),
+            "{m}: no hits"
+        );
+    }
+    assert_eq!(doc["protection_level_checks"].as_array().unwrap().len(), 2);
+    // Two ranges, and three given out of order, one with another thread count.
+    for (name, ranges) in [
+        ("two", vec![("0..48", "2"), ("48..90", "2")]),
+        (
+            "three",
+            vec![("64..90", "1"), ("0..16", "2"), ("16..64", "1")],
+        ),
+    ] {
+        let files: Vec<_> = ranges
+            .iter()
+            .map(|(r, t)| partial(&dir, r, &["--threads", t]))
+            .collect();
+        let out = dir.join(name);
+        ok(bin()
+            .args(["integrity", "--no-figures", "--merge"])
+            .args(&files)
+            .arg("--out")
+            .arg(&out));
+        let merged = std::fs::read(out.join("integrity.json")).unwrap();
+        assert!(
+            merged == one,
+            "{name}: merged integrity.json differs from the one-machine run's"
+        );
+        for f in files {
+            std::fs::remove_file(f).unwrap();
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn merge_refuses_gaps_overlaps_and_other_configurations_in_one_line() {
+    let dir = scratch("refuse");
+    let a = partial(&dir, "0..48", &[]);
+    let b = partial(&dir, "48..90", &[]);
+    let overlap = partial(&dir, "32..90", &[]);
+    let seed = {
+        let f = dir.join("seed.json");
+        ok(bin()
+            .args(&SPLIT[..SPLIT.len() - 1])
+            .args(["--seed", "2", "--run-range", "48..90", "--partial"])
+            .arg(&f));
+        f
+    };
+    let other = {
+        let f = dir.join("other.json");
+        ok(bin()
+            .args(&SPLIT[..SPLIT.len() - 1])
+            .args(["--defensive", "0.2", "--run-range", "48..90", "--partial"])
+            .arg(&f));
+        f
+    };
+    let tampered = {
+        let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&b).unwrap()).unwrap();
+        v["jobs"][0]["proposal_sha256"] = serde_json::json!("0".repeat(64));
+        let f = dir.join("tampered.json");
+        std::fs::write(&f, serde_json::to_vec(&v).unwrap()).unwrap();
+        f
+    };
+    let not_partial = dir.join("x.json");
+    std::fs::write(&not_partial, b"{\"estimates\": []}").unwrap();
+    let out = dir.join("out");
+    for (files, needle) in [
+        (vec![&a], "runs 48..90 are in no partial"),
+        (vec![&b], "runs 0..48 are in no partial"),
+        (vec![&a, &overlap], "runs 32..48 are also in"),
+        (vec![&a, &seed], "seed 2 differs"),
+        (vec![&a, &other], "defensive = 0.2 against 0.1"),
+        (vec![&a, &not_partial], "not a partial"),
+        (
+            vec![&a, &tampered],
+            "the proposal of \"horizontal 2 m\" (sha256 000000000000…) differs",
+        ),
+    ] {
+        let o = bin()
+            .args(["integrity", "--merge"])
+            .args(&files)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{files:?} merged");
+        assert_eq!(err.lines().count(), 1, "{files:?}: {err}");
+        assert!(err.contains(needle), "{files:?}: {err}");
+        assert!(!out.exists(), "{files:?}: a refused merge left {out:?}");
+    }
+    for (range, needle) in [
+        ("8..48", "A = 8 must be a multiple of 16"),
+        (
+            "0..40",
+            "B = 40 must be a multiple of 16 or the last run (90)",
+        ),
+        ("0..96", "B = 96 is beyond the last run"),
+        ("48..16", "expected A..B"),
+    ] {
+        let o = bin()
+            .args(&SPLIT[..SPLIT.len() - 1])
+            .args(["--run-range", range, "--partial"])
+            .arg(dir.join("bad.json"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{range} accepted");
+        assert_eq!(err.lines().count(), 1, "{range}: {err}");
+        assert!(err.contains(needle), "{range}: {err}");
+        assert!(!dir.join("bad.json").exists(), "{range}: left a partial");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The README's speed command (timed there with hyperfine), after `inscoast`.
+const SPEED: &str =
+    "integrity --times 20 --limit-m 71.5 --vertical-limit-m none --runs 1000 --no-pl-check";
+
+#[test]
+fn readme_speed_case_is_near_1e9_within_ten_percent() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md");
+    let readme = std::fs::read_to_string(path).unwrap();
+    assert!(
+        readme.contains(&format!("'target/release/inscoast {SPEED}'")),
+        "the README's hyperfine command must time: inscoast {SPEED}"
+    );
+    let dir = scratch("speed");
+    ok(bin()
+        .args(SPEED.split(' '))
+        .args(["--no-figures", "--out"])
+        .arg(&dir));
+    let doc: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("integrity.json")).unwrap()).unwrap();
+    let by = doc["estimates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["event"] == "by")
+        .unwrap();
+    let (p, rel) = (by["p"].as_f64().unwrap(), by["rel_se"].as_f64().unwrap());
+    let comp = doc["companion"][0]["p"].as_f64().unwrap();
+    // The requirement: a probability near 1e-9 at ≤ 10 % relative standard error.
+    assert!((3e-10..3e-9).contains(&p), "P_by {p:e}");
+    assert!(rel <= 0.10, "rel se {rel}");
+    let shown = format!("P_by = {p:.2e} (companion {comp:.2e}) at rel. SE {rel:.3}");
+    assert!(
+        readme.contains(&shown),
+        "README must show the speed case's numbers: {shown}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -137,7 +137,7 @@ impl Estimate {
 }
 
 /// Weighted sums of one event.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 struct Sums {
     s1: f64,
     s2: f64,
@@ -186,13 +186,66 @@ impl RunSet {
     }
 }
 
-/// Per-chunk accumulators.
-struct Chunk {
-    /// `[(limit * n_times + j) * 2 + event]`.
+/// The weighted sums of one chunk of [`CHUNK_RUNS`] consecutive runs (chunk `index`: runs
+/// `index·CHUNK_RUNS ..`): the unit the estimator reduces over, in index order. Chunks
+/// computed on different machines and reduced by [`reduce`] give the same bits as one
+/// [`run_set`], which is what lets a run set be split over machines (serialised with exact
+/// float round trips).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ChunkSums {
+    /// Chunk index.
+    pub index: u64,
+    /// `[(limit * n_times + j) * 2 + event]`: Σw, Σw², hits.
     sums: Vec<Sums>,
     w: Sums,
     w_max: f64,
     shifted: u64,
+}
+
+/// The in-order reduction of chunks.
+struct Acc {
+    sums: Vec<Sums>,
+    w: Sums,
+    w_max: f64,
+    shifted: u64,
+    next: u64,
+}
+
+impl Acc {
+    fn new(n: usize) -> Self {
+        Self {
+            sums: vec![Sums::default(); n],
+            w: Sums::default(),
+            w_max: 0.0,
+            shifted: 0,
+            next: 0,
+        }
+    }
+
+    fn push(&mut self, ch: &ChunkSums) -> Result<(), ValueError> {
+        if ch.index != self.next {
+            return Err(reject(
+                "chunk",
+                ch.index,
+                &format!("out of order: chunk {} expected next", self.next),
+            ));
+        }
+        if ch.sums.len() != self.sums.len() {
+            return Err(reject(
+                "chunk",
+                ch.index,
+                "has sums of another set of limits and times",
+            ));
+        }
+        for (a, b) in self.sums.iter_mut().zip(&ch.sums) {
+            a.merge(b);
+        }
+        self.w.merge(&ch.w);
+        self.w_max = self.w_max.max(ch.w_max);
+        self.shifted += ch.shifted;
+        self.next += 1;
+        Ok(())
+    }
 }
 
 /// Position error N/E/D (m), the expression of [`crate::run::NavErrors::between`].
@@ -235,10 +288,11 @@ struct Plan<'a> {
 }
 
 impl Plan<'_> {
-    fn run_chunk(&self, chunk: u64, progress: &(dyn Fn(u64) + Sync)) -> Chunk {
+    fn run_chunk(&self, chunk: u64, progress: &(dyn Fn(u64) + Sync)) -> ChunkSums {
         let nt = self.times.len();
         let nl = self.limits.len();
-        let mut st = Chunk {
+        let mut st = ChunkSums {
+            index: chunk,
             sums: vec![Sums::default(); nl * nt * 2],
             w: Sums::default(),
             w_max: 0.0,
@@ -331,6 +385,102 @@ impl Plan<'_> {
     }
 }
 
+impl<'a> Plan<'a> {
+    fn new(
+        cfg: &'a Arc<ModelConfig>,
+        spec: &'a IsSpec,
+        proposal: Option<&'a Arc<Proposal>>,
+    ) -> Result<Self, ValueError> {
+        let times = spec.samples(cfg.dt_s)?;
+        if let Some(p) = proposal
+            && p.crossing_samples
+                .last()
+                .is_some_and(|&k| k > *times.last().expect("checked"))
+        {
+            return Err(reject(
+                "times",
+                *spec.times_s.last().expect("checked"),
+                "must reach the proposal's last crossing time",
+            ));
+        }
+        Ok(Plan {
+            cfg,
+            spec,
+            times,
+            limits: spec.limits(),
+            proposal,
+        })
+    }
+
+    fn n_sums(&self) -> usize {
+        self.limits.len() * self.times.len() * 2
+    }
+
+    /// Runs chunks `c0..c1` in waves on the current rayon pool, handing each to `sink` in
+    /// index order (memory: one wave).
+    fn drive(
+        &self,
+        c0: u64,
+        c1: u64,
+        progress: &(dyn Fn(u64) + Sync),
+        sink: &mut dyn FnMut(ChunkSums) -> Result<(), ValueError>,
+    ) -> Result<(), ValueError> {
+        let wave = (8 * rayon::current_num_threads() as u64).max(1);
+        let mut a = c0;
+        while a < c1 {
+            let b = (a + wave).min(c1);
+            let chunks: Vec<ChunkSums> = (a..b)
+                .into_par_iter()
+                .map(|c| self.run_chunk(c, progress))
+                .collect();
+            for ch in chunks {
+                sink(ch)?;
+            }
+            a = b;
+        }
+        Ok(())
+    }
+
+    fn finish(&self, acc: &Acc) -> RunSet {
+        let nt = self.times.len();
+        let n = self.spec.runs as f64;
+        let mean_se = |s: &Sums| {
+            let p = s.s1 / n;
+            let var = ((s.s2 / n - p * p) * n / (n - 1.0)).max(0.0);
+            (p, (var / n).sqrt())
+        };
+        let mut estimates = Vec::with_capacity(acc.sums.len());
+        for (li, &(axis, limit_m)) in self.limits.iter().enumerate() {
+            for (j, &k) in self.times.iter().enumerate() {
+                for (ei, event) in [Event::At, Event::By].into_iter().enumerate() {
+                    let s = &acc.sums[(li * nt + j) * 2 + ei];
+                    let (p, se) = mean_se(s);
+                    estimates.push(Estimate {
+                        axis,
+                        limit_m,
+                        time_s: k as f64 * self.cfg.dt_s,
+                        event,
+                        p,
+                        se,
+                        ess: if s.s2 > 0.0 { s.s1 * s.s1 / s.s2 } else { 0.0 },
+                        hits: s.hits,
+                        runs: self.spec.runs,
+                    });
+                }
+            }
+        }
+        let (weight_mean, weight_se) = mean_se(&acc.w);
+        RunSet {
+            runs: self.spec.runs,
+            estimates,
+            weight_mean,
+            weight_se,
+            weight_max: acc.w_max,
+            shifted_runs: acc.shifted,
+        }
+    }
+}
+
 /// Runs `spec.runs` runs of `cfg` under `proposal` (`None`: the nominal measure, i.e. plain
 /// Monte Carlo, the same runs as a campaign) on the current rayon pool.
 pub fn run_set(
@@ -339,85 +489,92 @@ pub fn run_set(
     proposal: Option<&Arc<Proposal>>,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<RunSet, ValueError> {
-    let times = spec.samples(cfg.dt_s)?;
-    if let Some(p) = proposal
-        && p.crossing_samples
-            .last()
-            .is_some_and(|&k| k > *times.last().expect("checked"))
-    {
+    let plan = Plan::new(cfg, spec, proposal)?;
+    let mut acc = Acc::new(plan.n_sums());
+    plan.drive(0, spec.runs.div_ceil(CHUNK_RUNS), progress, &mut |ch| {
+        acc.push(&ch)
+    })?;
+    Ok(plan.finish(&acc))
+}
+
+/// The chunks of runs `runs` (a part of `0..spec.runs`) of the run set [`run_set`] would
+/// compute, for [`reduce`] to combine with the other parts. The range must start at a
+/// multiple of [`CHUNK_RUNS`] and end at one or at `spec.runs`, so that its chunks are the
+/// whole run set's.
+pub fn run_chunks(
+    cfg: &Arc<ModelConfig>,
+    spec: &IsSpec,
+    proposal: Option<&Arc<Proposal>>,
+    runs: std::ops::Range<u64>,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Vec<ChunkSums>, ValueError> {
+    let plan = Plan::new(cfg, spec, proposal)?;
+    let shown = format!("{}..{}", runs.start, runs.end);
+    if runs.start > runs.end || runs.end > spec.runs {
         return Err(reject(
-            "times",
-            *spec.times_s.last().expect("checked"),
-            "must reach the proposal's last crossing time",
+            "run range",
+            shown,
+            &format!("must lie within 0..{} (the runs)", spec.runs),
         ));
     }
-    let limits = spec.limits();
-    let plan = Plan {
-        cfg,
-        spec,
-        times: times.clone(),
-        limits: limits.clone(),
-        proposal,
-    };
-    let nt = times.len();
-    let mut sums = vec![Sums::default(); limits.len() * nt * 2];
-    let mut w = Sums::default();
-    let mut w_max = 0.0f64;
-    let mut shifted = 0;
+    if !runs.start.is_multiple_of(CHUNK_RUNS)
+        || (!runs.end.is_multiple_of(CHUNK_RUNS) && runs.end != spec.runs)
+    {
+        return Err(reject(
+            "run range",
+            shown,
+            &format!(
+                "must start at a multiple of {CHUNK_RUNS} and end at one or at {} (the chunks the sums are reduced over)",
+                spec.runs
+            ),
+        ));
+    }
+    let mut out = Vec::new();
+    plan.drive(
+        runs.start / CHUNK_RUNS,
+        runs.end.div_ceil(CHUNK_RUNS),
+        progress,
+        &mut |ch| {
+            out.push(ch);
+            Ok(())
+        },
+    )?;
+    Ok(out)
+}
+
+/// The run set from all its chunks, in index order (`0..⌈runs/CHUNK_RUNS⌉`, each once):
+/// the same bits as [`run_set`].
+pub fn reduce(
+    cfg: &Arc<ModelConfig>,
+    spec: &IsSpec,
+    chunks: &[ChunkSums],
+) -> Result<RunSet, ValueError> {
+    let plan = Plan::new(cfg, spec, None)?;
+    let mut acc = Acc::new(plan.n_sums());
+    for ch in chunks {
+        let first = ch.index.saturating_mul(CHUNK_RUNS);
+        let size = CHUNK_RUNS.min(spec.runs.saturating_sub(first));
+        if ch.w.hits != size {
+            return Err(reject(
+                "chunk",
+                ch.index,
+                &format!(
+                    "holds {} runs, {size} expected for {} runs",
+                    ch.w.hits, spec.runs
+                ),
+            ));
+        }
+        acc.push(ch)?;
+    }
     let n_chunks = spec.runs.div_ceil(CHUNK_RUNS);
-    let wave = (8 * rayon::current_num_threads() as u64).max(1);
-    let mut c0 = 0;
-    while c0 < n_chunks {
-        let c1 = (c0 + wave).min(n_chunks);
-        let chunks: Vec<Chunk> = (c0..c1)
-            .into_par_iter()
-            .map(|c| plan.run_chunk(c, progress))
-            .collect();
-        for ch in chunks {
-            for (a, b) in sums.iter_mut().zip(&ch.sums) {
-                a.merge(b);
-            }
-            w.merge(&ch.w);
-            w_max = w_max.max(ch.w_max);
-            shifted += ch.shifted;
-        }
-        c0 = c1;
+    if acc.next != n_chunks {
+        return Err(reject(
+            "chunks",
+            acc.next,
+            &format!("{n_chunks} chunks are needed for {} runs", spec.runs),
+        ));
     }
-    let n = spec.runs as f64;
-    let mean_se = |s: &Sums| {
-        let p = s.s1 / n;
-        let var = ((s.s2 / n - p * p) * n / (n - 1.0)).max(0.0);
-        (p, (var / n).sqrt())
-    };
-    let mut estimates = Vec::with_capacity(sums.len());
-    for (li, &(axis, limit_m)) in limits.iter().enumerate() {
-        for (j, &k) in times.iter().enumerate() {
-            for (ei, event) in [Event::At, Event::By].into_iter().enumerate() {
-                let s = &sums[(li * nt + j) * 2 + ei];
-                let (p, se) = mean_se(s);
-                estimates.push(Estimate {
-                    axis,
-                    limit_m,
-                    time_s: k as f64 * cfg.dt_s,
-                    event,
-                    p,
-                    se,
-                    ess: if s.s2 > 0.0 { s.s1 * s.s1 / s.s2 } else { 0.0 },
-                    hits: s.hits,
-                    runs: spec.runs,
-                });
-            }
-        }
-    }
-    let (weight_mean, weight_se) = mean_se(&w);
-    Ok(RunSet {
-        runs: spec.runs,
-        estimates,
-        weight_mean,
-        weight_se,
-        weight_max: w_max,
-        shifted_runs: shifted,
-    })
+    Ok(plan.finish(&acc))
 }
 
 /// The coast time at an integrity risk: the longest time at which P_by(L, t) ≤ `risk`.

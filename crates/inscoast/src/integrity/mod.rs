@@ -20,7 +20,10 @@ pub mod estimate;
 pub mod proposal;
 pub mod protection;
 
-pub use estimate::{CoastTime, Estimate, Event, IsSpec, RunSet, coast_time_at_risk, run_set};
+pub use estimate::{
+    ChunkSums, CoastTime, Estimate, Event, IsSpec, RunSet, coast_time_at_risk, reduce, run_chunks,
+    run_set,
+};
 pub use proposal::{Linearisation, Proposal, ProposalOptions};
 pub use protection::{KOverride, ProtectionLevel, protection_levels};
 
@@ -81,16 +84,28 @@ pub struct LimitEstimate {
     pub set: RunSet,
 }
 
-/// Estimates P_at and P_by for every limit of `spec`, each limit with its own proposal and
-/// `spec.runs` runs (run indices 0..runs under each proposal). `lin` must cover the last
-/// time of `spec` (see [`Linearisation::new`]).
-pub fn estimate_limits(
+/// One limit's proposal and the spec of its run set (that limit only, `spec.runs` runs).
+#[derive(Debug, Clone)]
+pub struct LimitPlan {
+    /// Axis of the limit.
+    pub axis: Axis,
+    /// Alert limit (m).
+    pub limit_m: f64,
+    /// The limit's mixture proposal.
+    pub proposal: Arc<Proposal>,
+    /// Its run set: the estimate times of the whole spec, this limit only.
+    pub spec: IsSpec,
+}
+
+/// The proposal of every limit of `spec` (horizontal, then vertical), derived from `lin`
+/// alone: deterministic for the configuration, whatever runs are later drawn under it.
+/// `lin` must cover the last time of `spec` (see [`Linearisation::new`]).
+pub fn limit_plans(
     cfg: &Arc<ModelConfig>,
     lin: &Linearisation,
     spec: &IsSpec,
     opt: &MixtureOptions,
-    progress: &(dyn Fn(u64) + Sync),
-) -> Result<Vec<LimitEstimate>, ValueError> {
+) -> Result<Vec<LimitPlan>, ValueError> {
     let times = spec.samples(cfg.dt_s)?;
     if *times.last().expect("checked") > lin.samples {
         return Err(ValueError {
@@ -118,7 +133,7 @@ pub fn estimate_limits(
             &reachable[..]
         };
         let crossing_samples = spread(pool, opt.max_crossing_times.max(1));
-        let prop = Arc::new(Proposal::new(
+        let proposal = Arc::new(Proposal::new(
             lin,
             axis,
             limit_m,
@@ -142,20 +157,51 @@ pub fn estimate_limits(
                 vec![]
             },
         };
-        let set = run_set(cfg, &one, Some(&prop), progress)?;
-        out.push(LimitEstimate {
+        out.push(LimitPlan {
             axis,
             limit_m,
-            crossing_times_s: prop
+            proposal,
+            spec: one,
+        });
+    }
+    Ok(out)
+}
+
+impl LimitPlan {
+    /// The estimate of this limit from its run set.
+    pub fn estimate(&self, cfg: &ModelConfig, set: RunSet) -> LimitEstimate {
+        LimitEstimate {
+            axis: self.axis,
+            limit_m: self.limit_m,
+            crossing_times_s: self
+                .proposal
                 .crossing_samples
                 .iter()
                 .map(|&k| k as f64 * cfg.dt_s)
                 .collect(),
-            n_components: prop.n_components(),
+            n_components: self.proposal.n_components(),
             set,
-        });
+        }
     }
-    Ok(out)
+}
+
+/// Estimates P_at and P_by for every limit of `spec`, each limit with its own proposal and
+/// `spec.runs` runs (run indices 0..runs under each proposal). `lin` must cover the last
+/// time of `spec` (see [`Linearisation::new`]).
+pub fn estimate_limits(
+    cfg: &Arc<ModelConfig>,
+    lin: &Linearisation,
+    spec: &IsSpec,
+    opt: &MixtureOptions,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Vec<LimitEstimate>, ValueError> {
+    limit_plans(cfg, lin, spec, opt)?
+        .into_iter()
+        .map(|lp| {
+            let set = run_set(cfg, &lp.spec, Some(&lp.proposal), progress)?;
+            Ok(lp.estimate(cfg, set))
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -451,6 +451,45 @@ impl Proposal {
         })
     }
 
+    /// SHA-256 (hex) of every number that defines the mixture: runs drawn under proposals
+    /// with equal fingerprints are draws of the same measure, which is what combining run
+    /// ranges computed on different machines needs (a different build or libm shows here).
+    pub fn fingerprint(&self) -> String {
+        use sha2::{Digest, Sha256};
+        let mut h = Sha256::new();
+        let mut f = |x: f64| h.update(x.to_bits().to_le_bytes());
+        f(self.limit_m);
+        f(self.defensive);
+        f(self.q as f64);
+        f(if self.axis == Axis::Horizontal {
+            0.0
+        } else {
+            1.0
+        });
+        for &k in &self.crossing_samples {
+            f(k as f64);
+        }
+        for s in 0..N_SOURCES {
+            f(self.n_constant[s] as f64);
+            f(self.per_sample[s] as f64);
+        }
+        for c in &self.components {
+            for x in [c.m as f64, c.u[0], c.u[1], c.k, c.half_norm2, c.ln_w] {
+                f(x);
+            }
+        }
+        self.cumulative.iter().copied().for_each(&mut f);
+        for rows in &self.constant_rows {
+            rows.iter().copied().for_each(&mut f);
+        }
+        for slots in &self.process {
+            for r in slots {
+                r.iter().copied().for_each(&mut f);
+            }
+        }
+        h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    }
+
     /// Number of shifted components.
     pub fn n_components(&self) -> usize {
         self.components.len()

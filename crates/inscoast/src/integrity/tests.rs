@@ -124,3 +124,33 @@ fn bad_specs_are_named() {
     let e = Proposal::new(&lin, Axis::Horizontal, 1.0, &bad).unwrap_err();
     assert_eq!(e.variable, "defensive");
 }
+
+#[test]
+fn chunks_of_ranges_reduce_to_the_bits_of_one_run_set() {
+    let cfg = cfg(SourceSet::ALL);
+    let lin = Linearisation::new(&cfg, 200).unwrap();
+    let spec = IsSpec {
+        runs: 50,
+        times_s: vec![1.0, 2.0],
+        horizontal_limits_m: vec![1.0],
+        vertical_limits_m: vec![],
+    };
+    let lp = limit_plans(&cfg, &lin, &spec, &MixtureOptions::default())
+        .unwrap()
+        .remove(0);
+    let one = run_set(&cfg, &lp.spec, Some(&lp.proposal), &|_| {}).unwrap();
+    assert!(one.estimates.iter().any(|e| e.p > 0.0));
+    let mut chunks = Vec::new();
+    for r in [0..16, 16..48, 48..50] {
+        chunks.extend(run_chunks(&cfg, &lp.spec, Some(&lp.proposal), r, &|_| {}).unwrap());
+    }
+    assert_eq!(reduce(&cfg, &lp.spec, &chunks).unwrap(), one);
+    // Misaligned, missing or repeated chunks are refused.
+    assert!(run_chunks(&cfg, &lp.spec, Some(&lp.proposal), 8..16, &|_| {}).is_err());
+    assert!(run_chunks(&cfg, &lp.spec, Some(&lp.proposal), 0..20, &|_| {}).is_err());
+    assert!(reduce(&cfg, &lp.spec, &chunks[1..]).is_err());
+    let mut twice = chunks.clone();
+    twice.insert(1, chunks[0].clone());
+    assert!(reduce(&cfg, &lp.spec, &twice).is_err());
+    assert!(reduce(&cfg, &lp.spec, &chunks[..chunks.len() - 1]).is_err());
+}
