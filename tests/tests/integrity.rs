@@ -7,10 +7,12 @@
 //! 3. a closed form — initial position alone, whose horizontal error is the initial offset,
 //!    P(|d| > L) = exp(−L²/2σ²) — over many seeds: no bias, stated standard errors of the
 //!    right size, 95 % intervals that cover;
-//! 4. the likelihood ratios' mean 1 under the proposal (E_q[p/q] = ∫p = 1).
+//! 4. the likelihood ratios' mean 1 under the proposal (E_q[p/q] = ∫p = 1);
+//! 5. the second-order VPL bounds the full model's down error at its risk (plain Monte
+//!    Carlo: 20 000 runs of 30 s, risk 1e-3, one-sided binomial test of P ≤ 1e-3).
 //!
-//! α: ALPHA_INTEGRITY = 5e-5, split over the 12 two-sided comparisons below (Bonferroni,
-//! 5e-5/12 ≈ 4.2e-6 each, z = 4.6): 2 in (1), 4 in (2), 3 in (3), 3 in (4). Intervals are
+//! α: ALPHA_INTEGRITY = 5e-5, split over the 13 comparisons below (Bonferroni, 5e-5/13 ≈
+//! 3.8e-6 each, z = 4.6): 2 in (1), 4 in (2), 3 in (3), 3 in (4), 1 in (5). Intervals are
 //! normal-theory (p̂ ± z·se); the estimators are means of bounded weights (w ≤ 1/α₀ = 10) over
 //! thousands of runs, so the CLT holds at these sizes.
 //!
@@ -18,7 +20,9 @@
 //! P by ≈ β²·2 % ≈ 70 %) or a likelihood ratio that drops one source's draws; (3) detects a
 //! 2 % bias of the weights, a standard error off by a factor √2 either way (coverage falls
 //! below 84 % or rises above 99.5 %); (4) detects a wrong sign or a missing ½|μ|² term in
-//! the ratio (weights off by factors e^(β²)).
+//! the ratio (weights off by factors e^(β²)); (5) rejects a VPL whose true risk is 3e-3
+//! with probability 0.98 and the linear companion's VPL (true risk ≈ 2e-2, the defect the
+//! second-order term repairs) with certainty — the test shows that too.
 
 use inscoast::campaign::Axis;
 use inscoast::covariance::predict;
@@ -31,7 +35,7 @@ use inscoast_verification::{ALPHA_INTEGRITY, Verdict};
 use statrs::distribution::{ContinuousCDF, Normal};
 use std::sync::Arc;
 
-const COMPARISONS: f64 = 12.0;
+const COMPARISONS: f64 = 13.0;
 
 fn z() -> f64 {
     Normal::standard().inverse_cdf(1.0 - ALPHA_INTEGRITY / COMPARISONS / 2.0)
@@ -274,4 +278,56 @@ fn estimator_is_unbiased_with_the_right_error_on_a_closed_form() {
         format!("95 % intervals cover in {covered}/{seeds} (expected {c:.0} ± {sdc:.1})"),
     );
     v.assert_passed();
+}
+
+#[test]
+fn second_order_vpl_bounds_the_full_models_down_error_at_its_risk() {
+    use inscoast::integrity::{KOverride, VplMethod, protection_levels_with};
+    use statrs::distribution::{Binomial, DiscreteCDF};
+    let cfg = study();
+    let (risk, t, n) = (1e-3, 30.0, 20_000u64);
+    let vpl =
+        |m| protection_levels_with(&cfg, &[t], risk, KOverride::default(), m).unwrap()[0].vpl_m;
+    let (linear, second) = (vpl(VplMethod::Linear), vpl(VplMethod::SecondOrder));
+    let set = run_set(
+        &cfg,
+        &IsSpec {
+            runs: n,
+            times_s: vec![t],
+            horizontal_limits_m: vec![],
+            vertical_limits_m: vec![linear, second],
+        },
+        None,
+        &|_| {},
+    )
+    .unwrap();
+    let hits = |l: f64| set.series(Axis::Vertical, l, Event::At)[0].hits;
+    // Largest count with P(X > k | P = risk) ≤ α_i: more hits reject P ≤ risk.
+    let alpha = ALPHA_INTEGRITY / COMPARISONS;
+    let b = Binomial::new(risk, n).unwrap();
+    let k = (0..n).find(|&k| b.sf(k) <= alpha).unwrap();
+    let mut v = Verdict::new(format!(
+        "VPL({risk:e}) at {t} s against {n} plain runs: hits ≤ {k} (one-sided binomial, α {alpha:.1e})"
+    ));
+    v.check(
+        hits(second) <= k,
+        format!("second-order {second:.2} m: {} hits", hits(second)),
+    );
+    v.assert_passed();
+    // The defect the second-order term repairs: the linear VPL fails the same test.
+    let mut d = Verdict::new("linear VPL, the same test");
+    d.check(
+        hits(linear) <= k,
+        format!("linear {linear:.2} m: {} hits", hits(linear)),
+    );
+    d.assert_tripped();
+    // The README states these numbers.
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md"))
+        .expect("README.md at the workspace root");
+    let shown = format!(
+        "VPL(1e-3) at 30 s: second-order {second:.2} m, exceeded in {} of {n} plain runs; linear {linear:.2} m, in {}",
+        hits(second),
+        hits(linear)
+    );
+    assert!(readme.contains(&shown), "README must state: {shown}");
 }

@@ -12,7 +12,8 @@ use inscoast::campaign::{Axis, scenario_config};
 use inscoast::covariance::predict;
 use inscoast::integrity::{
     self, CoastTime, Estimate, Event, IsSpec, KOverride, Linearisation, MixtureOptions, Proposal,
-    ProposalOptions, ProtectionLevel, RunSet, coast_time_at_risk, protection_levels, run_set,
+    ProposalOptions, ProtectionLevel, RunSet, VplMethod, coast_time_at_risk,
+    protection_levels_with, run_set,
 };
 use inscoast::{ModelConfig, Parameters, SourceSet};
 use serde::{Deserialize, Serialize};
@@ -42,6 +43,14 @@ fn seconds_parser(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
         _ => Err("must be a finite number of seconds > 0".into()),
+    }
+}
+
+fn vpl_method_parser(s: &str) -> Result<VplMethod, String> {
+    match s {
+        "linear" => Ok(VplMethod::Linear),
+        "second-order" => Ok(VplMethod::SecondOrder),
+        _ => Err("must be linear or second-order".into()),
     }
 }
 
@@ -85,6 +94,10 @@ pub struct IntegrityArgs {
     /// Also run this many plain Monte Carlo runs (nominal measure) for comparison.
     #[arg(long, default_value_t = 0, value_name = "N", value_parser = plain_runs_parser)]
     plain_runs: u64,
+    /// VPL: "linear" (K_V·σ_D of the companion, DO-229) or "second-order" (adds a bound on
+    /// the down error of the tilt, g·|θ|²/2 twice integrated; README, Integrity).
+    #[arg(long, default_value = "linear", value_name = "METHOD", value_parser = vpl_method_parser)]
+    vpl_method: VplMethod,
     /// Skip the importance-sampling check P(error > HPL) ≤ risk at the last time.
     #[arg(long)]
     no_pl_check: bool,
@@ -120,7 +133,7 @@ pub struct IntegrityArgs {
     /// (and figures) one run of the same configuration writes; needs --out.
     #[arg(long, value_name = "FILE", num_args = 1.., requires = "out", conflicts_with_all = [
         "run_range", "runs", "duration_s", "times", "interval_s", "limit_m", "vertical_limit_m",
-        "risk", "k_factor", "plain_runs", "no_pl_check", "directions", "defensive", "only", "off",
+        "risk", "k_factor", "plain_runs", "vpl_method", "no_pl_check", "directions", "defensive", "only", "off",
         "readme_table", "seed", "set", "imu",
     ])]
     merge: Vec<PathBuf>,
@@ -276,7 +289,7 @@ pub struct PlRow {
     pub risk: f64,
     /// K_H · d_major (m).
     pub hpl_m: f64,
-    /// K_V · σ_D (m).
+    /// K_V · σ_D (m), plus the second-order tilt bound with `vpl_method` second-order.
     pub vpl_m: f64,
     pub k_h: f64,
     pub k_v: f64,
@@ -346,6 +359,8 @@ pub struct IntegrityDoc {
     pub plain_runs: u64,
     pub duration_s: f64,
     pub imu_rate_hz: f64,
+    /// "linear" (VPL = K_V·σ_D) or "second-order" (VPL = K_V(r/2)·σ_D + b(r/2)).
+    pub vpl_method: &'static str,
     pub active_sources: Vec<&'static str>,
     pub estimates: Vec<EstimateRow>,
     pub coast_time_at_risk: Vec<CoastRow>,
@@ -465,6 +480,8 @@ pub struct Settings {
     pub k_factor: Option<String>,
     /// `--plain-runs`.
     pub plain_runs: u64,
+    /// `--vpl-method`.
+    pub vpl_method: VplMethod,
     /// `--no-pl-check`.
     pub no_pl_check: bool,
     /// `--directions`.
@@ -490,6 +507,7 @@ impl Settings {
             risk: a.risk.clone(),
             k_factor: a.k_factor.clone(),
             plain_runs: a.plain_runs,
+            vpl_method: a.vpl_method,
             no_pl_check: a.no_pl_check,
             directions: a.directions,
             defensive: a.defensive,
@@ -547,6 +565,8 @@ pub struct Prepared {
     pub pls: Vec<ProtectionLevel>,
     /// Mixture settings.
     pub opt: MixtureOptions,
+    /// How the VPL is formed.
+    pub vpl_method: VplMethod,
     /// The run sets: the limits, then plain Monte Carlo, then the protection-level checks.
     pub jobs: Vec<Job>,
 }
@@ -597,7 +617,9 @@ pub fn prepare(s: &Settings) -> Result<Prepared, String> {
     // Protection levels first: they check the K override before the linearisation.
     let mut pls = Vec::new();
     for &r in &risks {
-        pls.extend(protection_levels(&cfg, &times, r, k).map_err(|e| e.to_string())?);
+        pls.extend(
+            protection_levels_with(&cfg, &times, r, k, s.vpl_method).map_err(|e| e.to_string())?,
+        );
     }
     let last = *samples.last().expect("checked");
     let lin = Linearisation::new(&cfg, last).map_err(|e| e.to_string())?;
@@ -677,6 +699,7 @@ pub fn prepare(s: &Settings) -> Result<Prepared, String> {
         risks,
         pls,
         opt,
+        vpl_method: s.vpl_method,
         jobs,
     })
 }
@@ -774,6 +797,10 @@ pub fn assemble(prep: &Prepared, sets: &[RunSet]) -> Result<IntegrityDoc, String
             .map_or(0, |j| j.spec.runs),
         duration_s: *times.last().expect("checked"),
         imu_rate_hz: prep.params.imu_rate_hz,
+        vpl_method: match prep.vpl_method {
+            VplMethod::Linear => "linear",
+            VplMethod::SecondOrder => "second-order",
+        },
         active_sources: inscoast::Source::ALL
             .iter()
             .filter(|s| cfg.active(**s))
@@ -938,7 +965,12 @@ fn report(doc: &IntegrityDoc, cfg: &ModelConfig, record: &RunRecord) -> String {
     }
     let _ = writeln!(
         o,
-        "\nProtection levels (HPL = K_H·d_major, VPL = K_V·σ_D), last time"
+        "\nProtection levels (HPL = K_H·d_major, VPL = {}), last time",
+        if doc.vpl_method == "linear" {
+            "K_V·σ_D"
+        } else {
+            "K_V(r/2)·σ_D + second-order tilt bound b(r/2)"
+        }
     );
     for pl in doc
         .protection_levels

@@ -134,6 +134,7 @@ fn bad_integrity_input_is_one_line() {
         (vec!["--times", "3,2"], "times"),
         (vec!["--k-factor", "1,2,3"], "--k-factor"),
         (vec!["--defensive", "0"], "defensive"),
+        (vec!["--vpl-method", "quadratic"], "--vpl-method"),
     ] {
         let out = bin().arg("integrity").args(&args).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);

@@ -25,7 +25,10 @@ pub use estimate::{
     run_set,
 };
 pub use proposal::{Linearisation, Proposal, ProposalOptions};
-pub use protection::{KOverride, ProtectionLevel, protection_levels};
+pub use protection::{
+    KOverride, ProtectionLevel, VplMethod, protection_levels, protection_levels_with,
+    second_order_down_bound_m,
+};
 
 use crate::campaign::Axis;
 use crate::config::ModelConfig;

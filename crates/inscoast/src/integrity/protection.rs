@@ -15,9 +15,22 @@
 //!   and is available as an explicit K override.
 //!
 //! Deterministic biases (the companion's mean) are not added, as in DO-229.
+//!
+//! The vertical, second order ([`VplMethod::SecondOrder`]). A tilt θ of the computed frame
+//! resolves the specific force g into the vertical as g·cos|θ|, so the down error carries
+//! q(t) = ∫₀ᵗ (t − s) · g|θ_h(s)|²/2 ds ≥ 0, which the linear companion cannot see and which
+//! dominates the tail of |D| after about 20 s with the study's gyro. With |D| ≤ |D_lin| + q
+//! and the risk split evenly (union bound),
+//! VPL = K_V(r/2)·σ_D + b(r/2), b(ρ) = min over p ≥ 1 of ‖q‖_p · ρ^(−1/p) (Markov on q^p),
+//! ‖q‖_p ≤ ∫₀ᵗ (t − s) (g/2) (|μ_θ(s)| + √(λ_max(P_θ(s)) · ‖χ²₂‖_p))² ds
+//! (Minkowski's integral inequality; |θ − μ|² ≤ λ_max · χ²₂ for a Gaussian tilt with the
+//! companion's 2×2 horizontal tilt covariance P_θ and mean μ_θ; ‖χ²₂‖_p = (2^p p!)^(1/p)).
+//! Every step is an upper bound, so the level bounds the second-order model at the risk
+//! whatever the correlation of the tilt over time; the cost is some conservatism.
 
 use crate::config::ModelConfig;
 use crate::covariance::predict;
+use crate::earth::G0_MPS2;
 use crate::source::SourceSet;
 use model_description::ValueError;
 use nalgebra::Matrix2;
@@ -74,12 +87,81 @@ pub struct ProtectionLevel {
     pub vpl_m: f64,
 }
 
+/// How the VPL bounds the down error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum VplMethod {
+    /// K_V·σ_D of the linear companion (DO-229): misses the second-order tilt term.
+    #[default]
+    Linear,
+    /// K_V(r/2)·σ_D + b(r/2), b bounding the second-order tilt term (module header).
+    SecondOrder,
+}
+
+/// Quadrature intervals over the coast for the second-order term.
+const Q_STEPS: usize = 400;
+
+/// b(ρ) of the module header: the level the second-order down error q(t) exceeds with
+/// probability at most `rho`, from the companion's tilt moments over 0..`time_s`.
+pub fn second_order_down_bound_m(
+    cfg: &ModelConfig,
+    time_s: f64,
+    rho: f64,
+) -> Result<f64, ValueError> {
+    check_risk(rho)?;
+    let h = time_s / Q_STEPS as f64;
+    let grid: Vec<f64> = (1..=Q_STEPS).map(|i| i as f64 * h).collect();
+    let pred = predict(cfg, &grid, SourceSet::ALL)?;
+    // (s, |μ_θ|, λ_max) at s = 0 (no tilt moments before the first sample: take the first's)
+    // and at every grid time.
+    let tilt: Vec<(f64, f64, f64)> = pred
+        .total()
+        .iter()
+        .map(|m| {
+            let mu = m.mean.fixed_rows::<2>(6).norm();
+            let c = m.cov.fixed_view::<2, 2>(6, 6).into_owned();
+            let c = 0.5 * (c + c.transpose());
+            (m.time_s, mu, c.symmetric_eigenvalues().max().max(0.0))
+        })
+        .collect();
+    let mut best = f64::INFINITY;
+    let mut ln_moment = 0.0; // ln E[(χ²₂)^p] = p ln 2 + ln p!
+    for p in 1..=400u32 {
+        let pf = f64::from(p);
+        ln_moment += std::f64::consts::LN_2 + pf.ln();
+        let norm_z = (ln_moment / pf).exp();
+        let f = |&(s, mu, lam): &(f64, f64, f64)| {
+            (time_s - s) * 0.5 * G0_MPS2 * (mu + (lam * norm_z).sqrt()).powi(2)
+        };
+        // Trapezoid over [0, t]; at s = 0 the integrand is taken at the first grid time's
+        // moments (the tilt grows from its initial σ, so this errs high).
+        let first = (0.0, tilt[0].1, tilt[0].2);
+        let mut q = 0.5 * (f(&first) + f(tilt.last().expect("grid")));
+        q += tilt[..tilt.len() - 1].iter().map(f).sum::<f64>();
+        let b = q * h * (-rho.ln() / pf).exp();
+        best = best.min(b);
+    }
+    Ok(best)
+}
+
 /// HPL and VPL of all of `cfg`'s active sources at `times_s` for `risk`.
 pub fn protection_levels(
     cfg: &ModelConfig,
     times_s: &[f64],
     risk: f64,
     k: KOverride,
+) -> Result<Vec<ProtectionLevel>, ValueError> {
+    protection_levels_with(cfg, times_s, risk, k, VplMethod::Linear)
+}
+
+/// [`protection_levels`] with the VPL of `method` (a K_V override replaces K_V(r) or
+/// K_V(r/2) alike).
+pub fn protection_levels_with(
+    cfg: &ModelConfig,
+    times_s: &[f64],
+    risk: f64,
+    k: KOverride,
+    method: VplMethod,
 ) -> Result<Vec<ProtectionLevel>, ValueError> {
     check_risk(risk)?;
     for (name, v) in [("k_h", k.k_h), ("k_v", k.k_v)] {
@@ -94,16 +176,23 @@ pub fn protection_levels(
         }
     }
     let k_h = k.k_h.unwrap_or_else(|| k_horizontal(risk));
-    let k_v = k.k_v.unwrap_or_else(|| k_vertical(risk));
+    let v_risk = match method {
+        VplMethod::Linear => risk,
+        VplMethod::SecondOrder => 0.5 * risk,
+    };
+    let k_v = k.k_v.unwrap_or_else(|| k_vertical(v_risk));
     let pred = predict(cfg, times_s, SourceSet::ALL)?;
-    Ok(pred
-        .total()
+    pred.total()
         .iter()
         .map(|m| {
             let (_, c) = m.horizontal();
             let dm = d_major(&c);
             let sd = m.vertical().1.max(0.0).sqrt();
-            ProtectionLevel {
+            let q = match method {
+                VplMethod::Linear => 0.0,
+                VplMethod::SecondOrder => second_order_down_bound_m(cfg, m.time_s, v_risk)?,
+            };
+            Ok(ProtectionLevel {
                 time_s: m.time_s,
                 risk,
                 k_h,
@@ -111,10 +200,10 @@ pub fn protection_levels(
                 d_major_m: dm,
                 sigma_d_m: sd,
                 hpl_m: k_h * dm,
-                vpl_m: k_v * sd,
-            }
+                vpl_m: k_v * sd + q,
+            })
         })
-        .collect())
+        .collect()
 }
 
 #[cfg(test)]
