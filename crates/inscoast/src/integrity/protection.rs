@@ -231,6 +231,38 @@ mod tests {
     }
 
     #[test]
+    fn second_order_term_vanishes_without_tilt_and_grows_with_it() {
+        use crate::source::Source;
+        let cfg = |s: &[Source]| {
+            ModelConfig::with_options(
+                &model_description::Parameters::default(),
+                SourceSet::of(s),
+                Default::default(),
+            )
+            .unwrap()
+        };
+        // No tilt source (only the transport rate's v/R tilts the frame): the bound is
+        // negligible and the VPL is the linear one at K_V(r/2).
+        let flat = cfg(&[Source::InitPosition, Source::AccelWhite]);
+        assert!(second_order_down_bound_m(&flat, 20.0, 5e-4).unwrap() < 1e-9);
+        let pl = |c: &ModelConfig, m| {
+            protection_levels_with(c, &[20.0], 1e-3, KOverride::default(), m).unwrap()[0]
+        };
+        let (lin, so) = (
+            pl(&flat, VplMethod::Linear),
+            pl(&flat, VplMethod::SecondOrder),
+        );
+        assert!((so.vpl_m - lin.vpl_m * k_vertical(5e-4) / k_vertical(1e-3)).abs() < 1e-9);
+        // With the study's tilt it is positive, larger at a smaller risk and later.
+        let full = cfg(Source::ALL);
+        let b = |t, r| second_order_down_bound_m(&full, t, r).unwrap();
+        assert!(b(20.0, 1e-3) > 0.0);
+        assert!(b(20.0, 1e-7) > b(20.0, 1e-3));
+        assert!(b(30.0, 1e-3) > b(20.0, 1e-3));
+        assert!(second_order_down_bound_m(&full, 20.0, 0.0).is_err());
+    }
+
+    #[test]
     fn bad_risk_is_named() {
         for r in [0.0, 1.0, -1e-3, f64::NAN] {
             assert_eq!(check_risk(r).unwrap_err().variable, "risk");
