@@ -358,3 +358,44 @@ fn readme_speed_case_is_near_1e9_within_ten_percent() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The README's moving-truth efficiency case, after `inscoast`.
+const TURN: &str = "integrity --set truth_trajectory=1 --set gyro_scale_sigma_ppm=1000 --set gyro_misalign_sigma_mrad=1 --times 20 --limit-m 40 --vertical-limit-m none --runs 1000 --plain-runs 20000 --no-pl-check";
+
+#[test]
+fn readme_turn_efficiency_is_the_commands_output() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md");
+    let readme = std::fs::read_to_string(path).unwrap();
+    assert!(
+        readme.contains(&format!("inscoast {TURN}")),
+        "README must show: inscoast {TURN}"
+    );
+    let dir = scratch("turn");
+    ok(bin()
+        .args(TURN.split(' '))
+        .args(["--no-figures", "--out"])
+        .arg(&dir));
+    let doc: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("integrity.json")).unwrap()).unwrap();
+    let by = |m: &str| {
+        let e = doc["estimates"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|e| e["event"] == "by" && e["method"] == m)
+            .unwrap();
+        (
+            e["p"].as_f64().unwrap(),
+            e["rel_se"].as_f64().unwrap(),
+            e["runs"].as_f64().unwrap(),
+        )
+    };
+    let ((pi, ri, ni), (pm, rm, nm)) = (by("importance_sampling"), by("plain_monte_carlo"));
+    // Variance per run, plain over IS: the runs IS saves.
+    let gain = (rm * pm).powi(2) * nm / ((ri * pi).powi(2) * ni);
+    let shown = format!(
+        "IS P_by = {pi:.2e} at rel. SE {ri:.3} from {ni} runs, plain {pm:.2e} at {rm:.3} from {nm} runs: {gain:.0} times fewer runs"
+    );
+    assert!(readme.contains(&shown), "README must state: {shown}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
