@@ -321,25 +321,30 @@ fn merge_refuses_gaps_overlaps_and_other_configurations_in_one_line() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The README and the integrity.json of `inscoast ARGS --no-figures --out DIR`, after
+/// checking that the README shows the command.
+fn readme_and_doc(args: &str, name: &str, shown_as: &str) -> (String, serde_json::Value) {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md");
+    let readme = std::fs::read_to_string(path).unwrap();
+    let cmd = format!("{shown_as}{args}");
+    assert!(readme.contains(&cmd), "README must show: {cmd}");
+    let dir = scratch(name);
+    ok(bin()
+        .args(args.split(' '))
+        .args(["--no-figures", "--out"])
+        .arg(&dir));
+    let doc = serde_json::from_slice(&std::fs::read(dir.join("integrity.json")).unwrap()).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    (readme, doc)
+}
+
 /// The README's speed command (timed there with hyperfine), after `inscoast`.
 const SPEED: &str =
     "integrity --times 20 --limit-m 71.5 --vertical-limit-m none --runs 1000 --no-pl-check";
 
 #[test]
 fn readme_speed_case_is_near_1e9_within_ten_percent() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md");
-    let readme = std::fs::read_to_string(path).unwrap();
-    assert!(
-        readme.contains(&format!("'target/release/inscoast {SPEED}'")),
-        "the README's hyperfine command must time: inscoast {SPEED}"
-    );
-    let dir = scratch("speed");
-    ok(bin()
-        .args(SPEED.split(' '))
-        .args(["--no-figures", "--out"])
-        .arg(&dir));
-    let doc: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("integrity.json")).unwrap()).unwrap();
+    let (readme, doc) = readme_and_doc(SPEED, "speed", "'target/release/inscoast ");
     let by = doc["estimates"]
         .as_array()
         .unwrap()
@@ -356,7 +361,6 @@ fn readme_speed_case_is_near_1e9_within_ten_percent() {
         readme.contains(&shown),
         "README must show the speed case's numbers: {shown}"
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// The README's moving-truth efficiency case, after `inscoast`.
@@ -364,19 +368,7 @@ const TURN: &str = "integrity --set truth_trajectory=1 --set gyro_scale_sigma_pp
 
 #[test]
 fn readme_turn_efficiency_is_the_commands_output() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md");
-    let readme = std::fs::read_to_string(path).unwrap();
-    assert!(
-        readme.contains(&format!("inscoast {TURN}")),
-        "README must show: inscoast {TURN}"
-    );
-    let dir = scratch("turn");
-    ok(bin()
-        .args(TURN.split(' '))
-        .args(["--no-figures", "--out"])
-        .arg(&dir));
-    let doc: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("integrity.json")).unwrap()).unwrap();
+    let (readme, doc) = readme_and_doc(TURN, "turn", "inscoast ");
     let by = |m: &str| {
         let e = doc["estimates"]
             .as_array()
@@ -397,5 +389,4 @@ fn readme_turn_efficiency_is_the_commands_output() {
         "IS P_by = {pi:.2e} at rel. SE {ri:.3} from {ni} runs, plain {pm:.2e} at {rm:.3} from {nm} runs: {gain:.0} times fewer runs"
     );
     assert!(readme.contains(&shown), "README must state: {shown}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
