@@ -107,7 +107,10 @@ pub(crate) struct Core {
     /// Built from `params` when first needed; dropped when a fixed parameter changes.
     pub sim: Option<Simulation>,
     /// The outputs of `sim` now, in table order; `None` after anything that changes them.
+    /// The deferred slots ([`deferred_slot`]) are valid only when `deferred_ready`.
     pub outputs: Option<[Value; OUTPUT_COUNT]>,
+    /// Whether the deferred outputs in `outputs` have been evaluated.
+    pub deferred_ready: bool,
 }
 
 impl Core {
@@ -121,8 +124,28 @@ impl Core {
             time_s: 0.0,
             sim: None,
             outputs: None,
+            deferred_ready: false,
         }
     }
+}
+
+/// The outputs evaluated only when read (each costs microseconds of the companion).
+const DEFERRED: [&str; 4] = ["p_hal_exceeded", "p_val_exceeded", "hpl_m", "vpl_m"];
+
+/// Whether output slot `slot` is one of [`DEFERRED`].
+fn deferred_slot(slot: usize) -> bool {
+    static SLOTS: OnceLock<[bool; OUTPUT_COUNT]> = OnceLock::new();
+    SLOTS.get_or_init(|| {
+        let mut on = [false; OUTPUT_COUNT];
+        for (i, v) in VARIABLES
+            .iter()
+            .filter(|v| v.causality == Causality::Output)
+            .enumerate()
+        {
+            on[i] = DEFERRED.contains(&v.name);
+        }
+        on
+    })[slot]
 }
 
 /// A table row found by value reference, with its position among the rows of its causality
@@ -187,25 +210,23 @@ fn boolean(x: i32) -> Result<Value, String> {
     }
 }
 
-/// After every step: a non-finite output, or a probability outside [0, 1], ends the step
-/// with fmi2Error (the instance goes to Error, as the standard prescribes) and a message
-/// naming the output and the parameter most likely to blame, never a NaN with fmi2OK.
-fn check_outputs(o: &Outputs, p: &Parameters) -> Outcome {
+/// After every step (for the deferred outputs: when they are evaluated): a non-finite
+/// output, or a probability outside [0, 1], ends the call with fmi2Error (the instance goes
+/// to Error, as the standard prescribes) and a message naming the output and the parameter
+/// most likely to blame, never a NaN with fmi2OK.
+fn check_outputs(o: &[Value; OUTPUT_COUNT], deferred: bool, p: &Parameters) -> Outcome {
     let bad = VARIABLES
         .iter()
         .filter(|v| v.causality == Causality::Output)
-        .zip(o.values())
-        .find_map(|(v, value)| match value {
+        .zip(o)
+        .enumerate()
+        .filter(|(slot, _)| deferred_slot(*slot) == deferred)
+        .find_map(|(_, (v, value))| match *value {
             Value::Real(x) if !x.is_finite() => Some((v.name, x, "must be finite")),
+            Value::Real(x) if v.name.starts_with("p_") && !(0.0..=1.0).contains(&x) => {
+                Some((v.name, x, "a probability must lie in [0, 1]"))
+            }
             _ => None,
-        })
-        .or_else(|| {
-            let x = o.p_hal_exceeded;
-            (!(0.0..=1.0).contains(&x)).then_some((
-                "p_hal_exceeded",
-                x,
-                "a probability must lie in [0, 1]",
-            ))
         });
     match bad {
         None => Ok(()),
@@ -452,13 +473,38 @@ impl Instance {
         Ok(self.core.sim.as_mut().expect("just built"))
     }
 
-    fn outputs(&mut self) -> Outcome<&[Value; OUTPUT_COUNT]> {
+    /// The outputs now; with `deferred`, the deferred ones too (evaluated on their first
+    /// read and checked).
+    fn outputs(&mut self, deferred: bool) -> Outcome<&[Value; OUTPUT_COUNT]> {
         if self.core.outputs.is_none() {
             if self.core.state == State::Error && self.core.sim.is_none() {
                 return Err("no outputs: the error came before the model was built".into());
             }
-            let o = self.sim()?.outputs().values();
+            let o = self.sim()?.immediate_outputs().values();
             self.core.outputs = Some(o);
+            self.core.deferred_ready = false;
+        }
+        if deferred && !self.core.deferred_ready {
+            let core = &mut self.core;
+            let (Some(sim), Some(values)) = (core.sim.as_ref(), core.outputs.as_mut()) else {
+                return Err("internal: outputs without a model".into());
+            };
+            let d = sim.deferred_outputs();
+            let all = Outputs {
+                p_hal_exceeded: d.p_hal_exceeded,
+                p_val_exceeded: d.p_val_exceeded,
+                hpl_m: d.hpl_m,
+                vpl_m: d.vpl_m,
+                ..Outputs::default()
+            }
+            .values();
+            for (slot, v) in all.into_iter().enumerate() {
+                if deferred_slot(slot) {
+                    values[slot] = v;
+                }
+            }
+            check_outputs(values, true, &core.params)?;
+            core.deferred_ready = true;
         }
         Ok(self.core.outputs.as_ref().expect("just computed"))
     }
@@ -556,9 +602,10 @@ impl Instance {
             sim.set_inputs(&core.inputs);
             sim.advance_to(end - start).map_err(|e| e.to_string())?;
             core.time_s = end;
-            let outputs = sim.outputs();
-            check_outputs(&outputs, &core.params)?;
-            core.outputs = Some(outputs.values());
+            let outputs = sim.immediate_outputs().values();
+            check_outputs(&outputs, false, &core.params)?;
+            core.outputs = Some(outputs);
+            core.deferred_ready = false;
             Ok(())
         }))
     }
@@ -658,13 +705,23 @@ impl Instance {
                     out.len()
                 ));
             }
-            // The per-step read, only outputs asked for: compute them once, then copy.
+            // The per-step read, only outputs asked for: compute them once, then copy. The
+            // deferred ones are evaluated only if one of them is asked for.
             let first_is_output = vrs
                 .first()
                 .and_then(|&vr| lookup(kind, vr))
                 .is_some_and(|r| r.causality == Causality::Output);
-            if first_is_output && s.core.outputs.is_none() {
-                s.outputs()?;
+            let wants_deferred = || {
+                vrs.iter().any(|&vr| {
+                    lookup(kind, vr)
+                        .is_some_and(|r| r.causality == Causality::Output && deferred_slot(r.slot))
+                })
+            };
+            if first_is_output {
+                let deferred = !s.core.deferred_ready && wants_deferred();
+                if s.core.outputs.is_none() || deferred {
+                    s.outputs(deferred)?;
+                }
             }
             let mut done = 0;
             if let Some(outputs) = s.core.outputs.as_ref() {
@@ -688,8 +745,9 @@ impl Instance {
                     Causality::Input => s.core.inputs.get(var.name),
                     Causality::Output => {
                         // Computed once per step, on the first read.
-                        if s.core.outputs.is_none() {
-                            s.outputs()?;
+                        let deferred = deferred_slot(slot) && !s.core.deferred_ready;
+                        if s.core.outputs.is_none() || deferred {
+                            s.outputs(deferred)?;
                         }
                         s.core.outputs.as_ref().map(|o| o[slot])
                     }

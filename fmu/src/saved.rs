@@ -158,6 +158,7 @@ impl Saved {
             time_s: self.time_s,
             sim,
             outputs: None,
+            deferred_ready: false,
         })
     }
 }

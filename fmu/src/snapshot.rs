@@ -4,7 +4,7 @@
 //! A [`Snapshot`] is a copy of the instance's [`Core`]. The byte form is
 //!
 //! ```text
-//! magic "INSCOAST-FMUSTATE-2" | body length u64 LE | CRC-32 of body u32 LE | body
+//! magic "INSCOAST-FMUSTATE-3" | body length u64 LE | CRC-32 of body u32 LE | body
 //! body = postcard encoding of Saved
 //! ```
 //!
@@ -20,7 +20,7 @@ use std::sync::OnceLock;
 use crate::instance::Core;
 use crate::saved::Saved;
 
-const MAGIC: &[u8] = b"INSCOAST-FMUSTATE-2";
+const MAGIC: &[u8] = b"INSCOAST-FMUSTATE-3";
 const HEADER: usize = MAGIC.len() + 12;
 
 /// A saved FMU state.

@@ -600,17 +600,17 @@ table! {
         att_err_pitch_deg: Real, vr 208, Continuous, unit "deg", "Pitch of the error rotation (deg).";
         att_err_yaw_deg: Real, vr 209, Continuous, unit "deg", "Yaw of the error rotation (deg).";
         coast_time_s: Real, vr 210, Continuous, unit "s", "Time since GNSS was lost (s).";
-        sigma_h_m: Real, vr 211, Continuous, unit "m", "Covariance companion: predicted horizontal RMS error sqrt(σN²+σE²) (m).";
-        sigma_v_m: Real, vr 212, Continuous, unit "m", "Covariance companion: predicted vertical 1σ (m).";
-        p_hal_exceeded: Real, vr 213, Continuous, unit "", "Covariance companion: probability that the horizontal error exceeds hal_m now.";
+        sigma_h_m: Real, vr 211, Continuous, unit "m", "Covariance companion: predicted horizontal RMS error sqrt(σN²+σE²) (m). Refers to the companion's grid: the last point at or before now of a grid that starts when coasting starts and is spaced by the whole number of IMU samples nearest below 1 s (in the coordinated turn at most 3° of heading).";
+        sigma_v_m: Real, vr 212, Continuous, unit "m", "Covariance companion: predicted vertical 1σ (m). Refers to the companion's grid: the last point at or before now of a grid that starts when coasting starts and is spaced by the whole number of IMU samples nearest below 1 s (in the coordinated turn at most 3° of heading).";
+        p_hal_exceeded: Real, vr 213, Continuous, unit "", "Covariance companion: probability that the horizontal error exceeds hal_m. Refers to the companion's grid: the last point at or before now of a grid that starts when coasting starts and is spaced by the whole number of IMU samples nearest below 1 s (in the coordinated turn at most 3° of heading). Evaluated when read.";
         ins_latitude_deg: Real, vr 214, Continuous, unit "deg", "INS latitude (deg).";
         ins_longitude_deg: Real, vr 215, Continuous, unit "deg", "INS longitude (deg).";
         ins_height_m: Real, vr 216, Continuous, unit "m", "INS height (m).";
         hal_exceeded: Boolean, vr 220, Discrete, unit "", "Horizontal error has exceeded hal_m since coasting began (latched).";
         val_exceeded: Boolean, vr 221, Discrete, unit "", "Vertical error has exceeded val_m since coasting began (latched).";
-        hpl_m: Real, vr 230, Continuous, unit "m", "Covariance companion: horizontal protection level K_H·d_major at integrity_risk (RTCA DO-229 App. J form) (m).";
-        vpl_m: Real, vr 231, Continuous, unit "m", "Covariance companion: vertical protection level K_V·σ_D at integrity_risk (m).";
-        p_val_exceeded: Real, vr 232, Continuous, unit "", "Covariance companion: probability that the vertical error exceeds val_m now.";
+        hpl_m: Real, vr 230, Continuous, unit "m", "Covariance companion: horizontal protection level K_H·d_major at integrity_risk (RTCA DO-229 App. J form) (m). Refers to the companion's grid: the last point at or before now of a grid that starts when coasting starts and is spaced by the whole number of IMU samples nearest below 1 s (in the coordinated turn at most 3° of heading). Evaluated when read.";
+        vpl_m: Real, vr 231, Continuous, unit "m", "Covariance companion: vertical protection level K_V·σ_D at integrity_risk (m). Refers to the companion's grid: the last point at or before now of a grid that starts when coasting starts and is spaced by the whole number of IMU samples nearest below 1 s (in the coordinated turn at most 3° of heading). Evaluated when read.";
+        p_val_exceeded: Real, vr 232, Continuous, unit "", "Covariance companion: probability that the vertical error exceeds val_m. Refers to the companion's grid: the last point at or before now of a grid that starts when coasting starts and is spaced by the whole number of IMU samples nearest below 1 s (in the coordinated turn at most 3° of heading). Evaluated when read.";
     }
 }
 

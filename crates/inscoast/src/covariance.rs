@@ -68,9 +68,11 @@
 
 mod discretise;
 mod exceedance;
+mod shared;
 
 pub use discretise::discretise;
 pub use exceedance::prob_outside_circle;
+pub use shared::{MAX_BYTES as SHARED_MAX_BYTES, held_bytes as shared_held_bytes};
 
 use crate::config::{ModelConfig, Trajectory};
 use crate::earth::{E2, Local, OMEGA_IE_RPS, Terms};
@@ -165,11 +167,46 @@ struct Model {
     init_att_var_rad2: Vector3<f64>,
 }
 
-/// A point of the true trajectory: state and true specific force in NED.
+/// A point of the true trajectory: state and true specific force in NED (m/s²), what the
+/// error dynamics F are evaluated at.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-struct TruthPoint {
-    state: NavState,
-    f_n_mps2: Vector3<f64>,
+pub struct TruthPoint {
+    /// The true navigation state.
+    pub state: NavState,
+    /// The true specific force, NED (m/s²).
+    pub f_n_mps2: Vector3<f64>,
+}
+
+impl TruthPoint {
+    /// The bits F depends on: position, velocity, attitude, specific force.
+    fn bits(&self) -> [u64; 13] {
+        let s = &self.state;
+        let q = s.q_nb.coords;
+        let v = s.vel_ned_mps;
+        let f = self.f_n_mps2;
+        [
+            s.lat_rad, s.lon_rad, s.height_m, v.x, v.y, v.z, q.x, q.y, q.z, q.w, f.x, f.y, f.z,
+        ]
+        .map(f64::to_bits)
+    }
+}
+
+/// What a memoised companion operation does.
+#[derive(Clone, Copy)]
+enum Op {
+    /// One exact step, F held at the first truth point, ending at the second.
+    Held = 1,
+    /// A step with F held at the point, then the navigation states reset there.
+    Reinitialise = 2,
+}
+
+fn step_key(op: Op, h_s: f64, a: &TruthPoint, b: &TruthPoint) -> shared::StepKey {
+    let mut k = [0u64; 28];
+    k[0] = op as u64;
+    k[1] = h_s.to_bits();
+    k[2..15].copy_from_slice(&a.bits());
+    k[15..28].copy_from_slice(&b.bits());
+    k
 }
 
 /// What a saved companion consists of.
@@ -195,6 +232,57 @@ struct Cache {
     levels: Vec<(DMatrix<f64>, DMatrix<f64>)>,
     work: DMatrix<f64>,
     vwork: DVector<f64>,
+    /// The name of this state in the process-wide memo, when it is shared.
+    lineage: Option<shared::Lineage>,
+    /// Memoisable steps this companion computed itself rather than took from the memo.
+    computed: u64,
+}
+
+impl Persistent {
+    /// Every bit the state's future depends on (the starting state's name in the memo).
+    fn bits(&self) -> Vec<u64> {
+        let m = &self.model;
+        let b = m.blocks;
+        let t = m.terms;
+        let flags = [
+            b.gyro_gm,
+            b.accel_gm,
+            b.gyro_const,
+            b.accel_const,
+            b.gyro_rrw,
+            b.accel_rrw,
+            t.coriolis,
+            t.transport_rate,
+            t.gravity_height_correction,
+        ]
+        .iter()
+        .enumerate()
+        .fold(0u64, |acc, (i, &on)| acc | (u64::from(on) << i));
+        let mut out = vec![flags];
+        out.extend(
+            [
+                m.dt_s,
+                m.gyro_tau_s,
+                m.accel_tau_s,
+                m.gyro_white_q2,
+                m.accel_white_q2,
+                m.gyro_gm_q2,
+                m.accel_gm_q2,
+                m.gyro_rrw_q2,
+                m.accel_rrw_q2,
+                self.time_s,
+            ]
+            .iter()
+            .chain(m.init_pos_var_m2.iter())
+            .chain(m.init_vel_var_m2ps2.iter())
+            .chain(m.init_att_var_rad2.iter())
+            .chain(self.p.iter())
+            .chain(self.mean.iter())
+            .map(|x| x.to_bits()),
+        );
+        out.extend(self.last.bits());
+        out
+    }
 }
 
 /// The longest coast (s) the companion is asked to cover: 24 h.
@@ -280,7 +368,7 @@ fn initial_truth(cfg: &ModelConfig) -> (NavState, ImuSample) {
 }
 
 /// Mid-point of two true points (quaternions by normalised linear interpolation).
-fn midpoint(a: &TruthPoint, b: &TruthPoint) -> TruthPoint {
+pub fn midpoint(a: &TruthPoint, b: &TruthPoint) -> TruthPoint {
     if a == b {
         return *a;
     }
@@ -617,6 +705,7 @@ impl Companion {
             f_n_mps2: *f_n_mps2,
         };
         let mid = midpoint(&self.s.last, &end);
+        self.cache.lineage = None;
         self.step_at(dt_s, &mid);
         self.s.last = end;
     }
@@ -651,6 +740,7 @@ impl Companion {
         if !(duration_s > 0.0 && duration_s.is_finite()) {
             return;
         }
+        self.cache.lineage = None;
         let dt = self.s.model.dt_s;
         let x = duration_s / dt;
         let r = x.round();
@@ -699,10 +789,77 @@ impl Companion {
         }
     }
 
+    /// Takes part in the process-wide memo: from now on [`Companion::propagate_held`] and
+    /// [`Companion::reinitialise_at`] take a step another companion of the same starting
+    /// state and history has computed, instead of computing it (same bits either way).
+    pub fn shared(mut self) -> Self {
+        self.cache.lineage = shared::root(self.s.bits());
+        self
+    }
+
+    /// How many of its held steps and re-initialisations this companion computed itself,
+    /// rather than took from the memo (since it was built or read back).
+    pub fn steps_computed(&self) -> u64 {
+        self.cache.computed
+    }
+
+    /// The true point the companion is at (the end of its last step).
+    pub fn last_point(&self) -> TruthPoint {
+        self.s.last
+    }
+
+    /// One exact step of `h_s` (s) with F held at `mid` (the step's middle), ending at the
+    /// true point `end`. A `h_s` that is not finite and positive propagates nothing.
+    pub fn propagate_held(&mut self, h_s: f64, mid: &TruthPoint, end: &TruthPoint) {
+        if !(h_s > 0.0 && h_s.is_finite()) {
+            return;
+        }
+        self.memoised(step_key(Op::Held, h_s, mid, end), |c| {
+            c.step_at(h_s, mid);
+            c.s.last = *end;
+        });
+    }
+
+    /// Propagates `h_s` (s, ≥ 0) with F held at `here`, then resets the navigation states
+    /// there ([`Companion::reset_navigation`]). Only the sensor states survive the reset and
+    /// their dynamics do not involve the truth, so which F is held does not matter.
+    pub fn reinitialise_at(&mut self, h_s: f64, here: &TruthPoint) {
+        self.memoised(step_key(Op::Reinitialise, h_s, here, here), |c| {
+            if h_s > 0.0 && h_s.is_finite() {
+                c.step_at(h_s, here);
+            }
+            c.s.last = *here;
+            c.set_navigation_initial();
+        });
+    }
+
+    /// Runs `op`, or takes its result from the memo when this state is shared and another
+    /// companion has run it.
+    fn memoised(&mut self, key: shared::StepKey, op: impl FnOnce(&mut Self)) {
+        if let Some(from) = self.cache.lineage
+            && let Some((to, state)) = shared::lookup(from, &key)
+        {
+            // Same lineage, so the same layout: copy without allocating.
+            self.s.p.copy_from(&state.p);
+            self.s.mean.copy_from(&state.mean);
+            self.s.time_s = state.time_s;
+            self.s.last = state.last;
+            self.cache.lineage = Some(to);
+            return;
+        }
+        op(self);
+        self.cache.computed += 1;
+        self.cache.lineage = self
+            .cache
+            .lineage
+            .and_then(|from| shared::insert(from, key, &self.s));
+    }
+
     /// GNSS re-initialisation: navigation block back to its initial covariance (attitude
     /// mapped at the current true attitude), its mean to zero, cross terms with the sensor
     /// states cleared, sensor states kept — as [`crate::run::Run::reinitialise`] does.
     pub fn reset_navigation(&mut self) {
+        self.cache.lineage = None;
         self.set_navigation_initial();
     }
 
@@ -1022,6 +1179,7 @@ fn propagate_turn(
             f_n_mps2: end_state.q_nb.transform_vector(&sample.f_b_mps2),
         };
         for c in companions.iter_mut() {
+            c.cache.lineage = None;
             c.step_at(h, &mid);
             c.s.last = end;
         }

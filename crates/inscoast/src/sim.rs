@@ -3,10 +3,24 @@
 //!
 //! Stepping is on the fixed IMU grid: `advance_to(t)` performs every sample that ends at or
 //! before `t` (to within 1e-9 of a sample), so the state at a given time does not depend on
-//! how the master chose its communication steps. Outputs are those of the last sample.
+//! how the master chose its communication steps. The INS outputs are those of the last
+//! sample.
+//!
+//! The companion moves on a coarser grid of [`Simulation::grid_samples`] IMU samples
+//! (about [`COMPANION_GRID_S`], counted from the coast's start), each interval in one exact
+//! step (Φ = e^(FΔ), Q_d by [`crate::covariance::discretise`]) with F held at the truth of
+//! the interval's middle; its outputs are those of the last grid point. The stationary truth
+//! has a constant F, so this is exact there; a moving truth changes F within the interval,
+//! and holding its middle value is the midpoint rule, second order in the interval: the
+//! coordinated turn's interval is shortened so that its heading turns at most
+//! [`MAX_TURN_PER_INTERVAL_DEG`] within one, which keeps σ within 1e-3 of the per-sample
+//! companion (tested). Grid steps are shared through the process-wide memo
+//! ([`crate::covariance::Companion::shared`]), so instances of one configuration along one
+//! truth pay for each step once. The exceedance probabilities and protection levels are
+//! evaluated on demand ([`Simulation::deferred_outputs`]) and kept until the next grid point.
 
 use crate::config::{ConfigError, ModelConfig, Trajectory};
-use crate::covariance::{Companion, HORIZON_S};
+use crate::covariance::{Companion, HORIZON_S, TruthPoint};
 use crate::integrity::protection;
 use crate::mechanization::ImuSample;
 use crate::run::{Run, RunState};
@@ -14,7 +28,13 @@ use crate::source::SourceSet;
 use model_description::{Inputs, Outputs, Parameters, ValueError};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
+
+/// Target spacing of the companion's grid (s): its outputs refer to the last grid point.
+pub const COMPANION_GRID_S: f64 = 1.0;
+
+/// Largest heading change (deg) of the coordinated turn within one companion interval.
+pub const MAX_TURN_PER_INTERVAL_DEG: f64 = 3.0;
 
 /// The dynamic state of a [`Simulation`], complete: restoring it continues bit-identically.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -29,12 +49,35 @@ pub struct SimState {
     pub hal_m: f64,
     pub val_m: f64,
     /// Integrity risk of the protection-level outputs.
-    #[serde(default = "default_risk")]
     pub integrity_risk: f64,
+    /// IMU sample the companion is at (the last grid point).
+    pub grid_start_samples: u64,
+    /// Truth points recorded around the middle of the current grid interval.
+    pub grid_mid: [Option<TruthPoint>; 2],
 }
 
-fn default_risk() -> f64 {
-    Parameters::default().integrity_risk
+/// The companion outputs of one grid point, derived once when first read.
+#[derive(Debug, Clone, Copy)]
+struct Deferred {
+    sigma_h_m: f64,
+    sigma_v_m: f64,
+    p_hal_exceeded: f64,
+    p_val_exceeded: f64,
+    hpl_m: f64,
+    vpl_m: f64,
+}
+
+/// The companion outputs evaluated only when read (each costs microseconds).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DeferredOutputs {
+    /// Probability that the horizontal error exceeds `hal_m`.
+    pub p_hal_exceeded: f64,
+    /// Probability that the vertical error exceeds `val_m`.
+    pub p_val_exceeded: f64,
+    /// Horizontal protection level (m).
+    pub hpl_m: f64,
+    /// Vertical protection level (m).
+    pub vpl_m: f64,
 }
 
 /// One FMU instance's model.
@@ -51,13 +94,32 @@ pub struct Simulation {
     hal_m: f64,
     val_m: f64,
     integrity_risk: f64,
+    /// IMU samples per companion interval.
+    grid_samples: u64,
+    grid_start_samples: u64,
+    grid_mid: [Option<TruthPoint>; 2],
+    deferred: OnceLock<Deferred>,
+}
+
+/// IMU samples per companion interval for `cfg`: the whole number of samples nearest
+/// below [`COMPANION_GRID_S`] (at least one), shortened for the coordinated turn so that the
+/// heading changes at most [`MAX_TURN_PER_INTERVAL_DEG`] within an interval.
+fn grid_samples(cfg: &ModelConfig) -> u64 {
+    let mut span_s = COMPANION_GRID_S;
+    if let Trajectory::CoordinatedTurn { rate_rps, .. } = cfg.trajectory
+        && rate_rps != 0.0
+    {
+        span_s = span_s.min(MAX_TURN_PER_INTERVAL_DEG.to_radians() / rate_rps.abs());
+    }
+    let n = (span_s / cfg.dt_s * (1.0 + 1e-9)).floor();
+    if n >= 1.0 { n as u64 } else { 1 }
 }
 
 impl Simulation {
     pub fn new(p: &Parameters) -> Result<Self, ConfigError> {
         let cfg = Arc::new(ModelConfig::new(p)?);
         let run = Run::new(cfg.clone(), p.run_index as u64);
-        let companion = Companion::new(&cfg, SourceSet::ALL);
+        let companion = Companion::new(&cfg, SourceSet::ALL).shared();
         let d = Inputs::default();
         let mut sim = Self {
             run,
@@ -70,6 +132,10 @@ impl Simulation {
             hal_m: cfg.hal_m,
             val_m: cfg.val_m,
             integrity_risk: p.integrity_risk,
+            grid_samples: grid_samples(&cfg),
+            grid_start_samples: 0,
+            grid_mid: [None; 2],
+            deferred: OnceLock::new(),
             cfg,
         };
         sim.set_inputs(&d);
@@ -85,10 +151,21 @@ impl Simulation {
         &self.run
     }
 
+    /// The companion, at the last grid point.
+    pub fn companion(&self) -> &Companion {
+        &self.companion
+    }
+
+    /// IMU samples per companion interval (its grid spacing is this times the IMU period).
+    pub fn grid_samples(&self) -> u64 {
+        self.grid_samples
+    }
+
     /// Changes the tunable alert limits (m).
     pub fn set_alert_limits(&mut self, hal_m: f64, val_m: f64) {
         self.hal_m = hal_m;
         self.val_m = val_m;
+        self.deferred = OnceLock::new();
     }
 
     /// Takes the tunable parameters (the table's `Tunable` rows: the alert limits) from `p`;
@@ -97,6 +174,7 @@ impl Simulation {
     pub fn set_tunable(&mut self, p: &Parameters) {
         self.set_alert_limits(p.hal_m, p.val_m);
         self.integrity_risk = p.integrity_risk;
+        self.deferred = OnceLock::new();
     }
 
     /// Takes the inputs for the coming step. The truth sample is used only when the truth
@@ -160,19 +238,51 @@ impl Simulation {
         }
         if self.gnss_available {
             self.run.reinitialise();
-            self.companion.reset_navigation();
-            self.coast_start_samples = self.run.samples_done();
+            let now = self.run.samples_done();
+            let h_s = (now - self.grid_start_samples) as f64 * self.cfg.dt_s;
+            let here = self.truth_point();
+            self.companion.reinitialise_at(h_s, &here);
+            self.grid_start_samples = now;
+            self.grid_mid = [None; 2];
+            self.deferred = OnceLock::new();
+            self.coast_start_samples = now;
             self.hal_exceeded = false;
             self.val_exceeded = false;
         }
+        let k = self.grid_samples;
         while self.run.samples_done() < target {
             self.run.step();
-            let truth = *self.run.truth().state();
-            let f_n = self.true_specific_force_ned();
-            self.companion.propagate(self.cfg.dt_s, &truth, &f_n);
             self.update_latches();
+            let n = self.run.samples_done() - self.grid_start_samples;
+            // The interval's middle: one sample for even k, the two around it for odd k.
+            if n == k / 2 || n == k.div_ceil(2) || n == k {
+                let here = self.truth_point();
+                if n == k / 2 {
+                    self.grid_mid[0] = Some(here);
+                }
+                if n == k.div_ceil(2) {
+                    self.grid_mid[1] = Some(here);
+                }
+                if n == k {
+                    let lo = self.grid_mid[0].unwrap_or_else(|| self.companion.last_point());
+                    let hi = self.grid_mid[1].unwrap_or(here);
+                    let mid = crate::covariance::midpoint(&lo, &hi);
+                    self.companion
+                        .propagate_held(k as f64 * self.cfg.dt_s, &mid, &here);
+                    self.grid_start_samples += k;
+                    self.grid_mid = [None; 2];
+                    self.deferred = OnceLock::new();
+                }
+            }
         }
         Ok(())
+    }
+
+    fn truth_point(&self) -> TruthPoint {
+        TruthPoint {
+            state: *self.run.truth().state(),
+            f_n_mps2: self.true_specific_force_ned(),
+        }
     }
 
     fn true_specific_force_ned(&self) -> Vector3<f64> {
@@ -200,13 +310,52 @@ impl Simulation {
         self.val_exceeded |= e.pos_ned_m.z.abs() > self.val_m;
     }
 
-    /// The table's outputs now.
+    fn derived(&self) -> &Deferred {
+        self.deferred.get_or_init(|| {
+            let nav = self.companion.nav_moments();
+            let sig = nav.position_sigma_m();
+            let risk = self.integrity_risk;
+            Deferred {
+                sigma_h_m: nav.horizontal_rms_m(),
+                sigma_v_m: sig.z,
+                p_hal_exceeded: nav.prob_horizontal_exceeds(self.hal_m),
+                p_val_exceeded: nav.prob_vertical_exceeds(self.val_m),
+                hpl_m: protection::k_horizontal(risk) * protection::d_major(&nav.horizontal().1),
+                vpl_m: protection::k_vertical(risk) * sig.z,
+            }
+        })
+    }
+
+    /// The companion outputs evaluated on demand, at the last grid point: computed on the
+    /// first call after the companion or a tunable parameter changed, then kept.
+    pub fn deferred_outputs(&self) -> DeferredOutputs {
+        let d = self.derived();
+        DeferredOutputs {
+            p_hal_exceeded: d.p_hal_exceeded,
+            p_val_exceeded: d.p_val_exceeded,
+            hpl_m: d.hpl_m,
+            vpl_m: d.vpl_m,
+        }
+    }
+
+    /// The table's outputs now, all of them.
     pub fn outputs(&self) -> Outputs {
+        let d = self.deferred_outputs();
+        Outputs {
+            p_hal_exceeded: d.p_hal_exceeded,
+            p_val_exceeded: d.p_val_exceeded,
+            hpl_m: d.hpl_m,
+            vpl_m: d.vpl_m,
+            ..self.immediate_outputs()
+        }
+    }
+
+    /// The table's outputs now except the [`DeferredOutputs`], which are NaN here: what an
+    /// FMU computes after every step, taking the others from
+    /// [`Simulation::deferred_outputs`] only when they are read.
+    pub fn immediate_outputs(&self) -> Outputs {
         let e = self.run.errors();
         let ins = self.run.ins();
-        let nav = self.companion.nav_moments();
-        let sig = nav.position_sigma_m();
-        let risk = self.integrity_risk;
         Outputs {
             pos_err_n_m: e.pos_ned_m.x,
             pos_err_e_m: e.pos_ned_m.y,
@@ -220,17 +369,41 @@ impl Simulation {
             att_err_yaw_deg: e.att_rpy_rad.z.to_degrees(),
             coast_time_s: (self.run.samples_done() - self.coast_start_samples) as f64
                 * self.cfg.dt_s,
-            sigma_h_m: self.companion.horizontal_rms_m(),
-            sigma_v_m: sig.z,
-            p_hal_exceeded: self.companion.prob_horizontal_exceeds(self.hal_m),
+            sigma_h_m: self.sigma_h_m(),
+            sigma_v_m: self.sigma_v_m(),
+            p_hal_exceeded: f64::NAN,
             ins_latitude_deg: ins.lat_rad.to_degrees(),
             ins_longitude_deg: ins.lon_rad.to_degrees(),
             ins_height_m: ins.height_m,
             hal_exceeded: self.hal_exceeded,
             val_exceeded: self.val_exceeded,
-            hpl_m: protection::k_horizontal(risk) * protection::d_major(&nav.horizontal().1),
-            vpl_m: protection::k_vertical(risk) * sig.z,
-            p_val_exceeded: nav.prob_vertical_exceeds(self.val_m),
+            hpl_m: f64::NAN,
+            vpl_m: f64::NAN,
+            p_val_exceeded: f64::NAN,
+        }
+    }
+
+    fn sigma_h_m(&self) -> f64 {
+        self.derived_sigmas().0
+    }
+
+    fn sigma_v_m(&self) -> f64 {
+        self.derived_sigmas().1
+    }
+
+    /// σ_h and σ_v at the last grid point, from the per-grid cache when it is filled (so a
+    /// step that does not reach a grid point recomputes nothing), else directly.
+    fn derived_sigmas(&self) -> (f64, f64) {
+        match self.deferred.get() {
+            Some(d) => (d.sigma_h_m, d.sigma_v_m),
+            None => {
+                let p = self.companion.covariance();
+                let m = self.companion.mean();
+                let h = (p[(0, 0)] + p[(1, 1)] + m[0] * m[0] + m[1] * m[1])
+                    .max(0.0)
+                    .sqrt();
+                (h, p[(2, 2)].max(0.0).sqrt())
+            }
         }
     }
 
@@ -246,6 +419,8 @@ impl Simulation {
             hal_m: self.hal_m,
             val_m: self.val_m,
             integrity_risk: self.integrity_risk,
+            grid_start_samples: self.grid_start_samples,
+            grid_mid: self.grid_mid,
         }
     }
 
@@ -254,6 +429,17 @@ impl Simulation {
     pub fn restore(&mut self, s: &SimState) -> Option<()> {
         let r = s.integrity_risk;
         if s.coast_start_samples > s.run.samples_done || r.is_nan() || r <= 0.0 || r >= 1.0 {
+            return None;
+        }
+        // The companion's grid starts at the coast's start and lags the run by less than
+        // one interval.
+        let g = s.grid_start_samples;
+        let k = self.grid_samples;
+        if g < s.coast_start_samples
+            || g > s.run.samples_done
+            || s.run.samples_done - g >= k
+            || (g - s.coast_start_samples) % k != 0
+        {
             return None;
         }
         self.run = Run::restore(self.cfg.clone(), &s.run)?;
@@ -266,57 +452,103 @@ impl Simulation {
         self.hal_m = s.hal_m;
         self.val_m = s.val_m;
         self.integrity_risk = s.integrity_risk;
+        self.grid_start_samples = g;
+        self.grid_mid = s.grid_mid;
+        self.deferred = OnceLock::new();
         Some(())
     }
-
-    /// The state as bytes (FMI serialized FMUstate): a magic tag, an FNV-1a checksum of the
-    /// body and the body (JSON with round-trip floats), so a corrupted or truncated blob is
-    /// detected rather than restored.
-    pub fn serialize_state(&self) -> Vec<u8> {
-        let body = serde_json::to_vec(&self.save()).unwrap_or_default();
-        let mut out = Vec::with_capacity(body.len() + STATE_MAGIC.len() + 8);
-        out.extend_from_slice(STATE_MAGIC);
-        out.extend_from_slice(&fnv1a(&body).to_le_bytes());
-        out.extend_from_slice(&body);
-        out
-    }
-
-    /// Restores from bytes; an error names what was wrong, never panics.
-    pub fn deserialize_state(&mut self, bytes: &[u8]) -> Result<(), String> {
-        let head = STATE_MAGIC.len() + 8;
-        if bytes.len() < head || &bytes[..STATE_MAGIC.len()] != STATE_MAGIC {
-            return Err("state blob rejected: not an inscoast state (bad header)".into());
-        }
-        let mut sum = [0u8; 8];
-        sum.copy_from_slice(&bytes[STATE_MAGIC.len()..head]);
-        let body = &bytes[head..];
-        if u64::from_le_bytes(sum) != fnv1a(body) {
-            return Err(format!(
-                "state blob rejected: checksum mismatch (corrupted or truncated, {} bytes)",
-                bytes.len()
-            ));
-        }
-        let s: SimState =
-            serde_json::from_slice(body).map_err(|e| format!("state blob rejected: {e}"))?;
-        self.restore(&s)
-            .ok_or_else(|| "state blob rejected: it does not fit this instance".to_string())
-    }
-}
-
-/// Tag and format version of serialized states.
-const STATE_MAGIC: &[u8] = b"INSCOAST-STATE-1";
-
-/// FNV-1a, 64 bit: a checksum against accidental corruption (not a security measure).
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
-    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::integrity::{KOverride, protection_levels};
+
+    /// σ_h of the grid companion against a companion propagated every IMU sample along the
+    /// same truth (the midpoint rule per sample), at every grid point of 60 s.
+    fn grid_against_per_sample(p: &Parameters, inputs: &Inputs) -> f64 {
+        let mut sim = Simulation::new(p).unwrap();
+        sim.set_inputs(inputs);
+        let mut reference = Companion::new(sim.config(), SourceSet::ALL);
+        let dt = sim.config().dt_s;
+        let k = sim.grid_samples();
+        let mut worst: f64 = 0.0;
+        for n in 1..=(60.0 / dt).round() as u64 {
+            sim.advance_to(n as f64 * dt).unwrap();
+            let here = sim.truth_point();
+            reference.propagate(dt, &here.state, &here.f_n_mps2);
+            if n % k == 0 {
+                let (a, b) = (
+                    sim.outputs().sigma_h_m,
+                    reference.nav_moments().horizontal_rms_m(),
+                );
+                worst = worst.max((a - b).abs() / b);
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn the_grid_companion_stays_within_1e_3_of_the_per_sample_one() {
+        let d = Inputs::default();
+        // Stationary: F constant, exact up to rounding.
+        let still = grid_against_per_sample(&Parameters::default(), &d);
+        assert!(still < 1e-9, "stationary: {still:e}");
+        // The turn at the study's 3 °/s and at the table's 30 °/s limit (shorter interval).
+        for rate in [3.0, 30.0] {
+            let p = Parameters {
+                truth_trajectory: 1,
+                turn_rate_dps: rate,
+                ..Default::default()
+            };
+            let turn = grid_against_per_sample(&p, &d);
+            assert!(turn < 1e-3, "turn at {rate} °/s: {turn:e}");
+        }
+        // Truth from inputs, a body rolling steadily: the difference grows as the square of
+        // the rotation per interval (measured 2.2e-3 at 10 °/s, 5.6e-4 at 5 °/s).
+        let p = Parameters {
+            truth_from_inputs: true,
+            ..Default::default()
+        };
+        let rolling = |rate: f64| Inputs {
+            truth_wx_dps: rate,
+            ..Default::default()
+        };
+        let slow = grid_against_per_sample(&p, &rolling(5.0));
+        let fast = grid_against_per_sample(&p, &rolling(10.0));
+        assert!(slow < 1e-3, "truth from inputs at 5 °/s: {slow:e}");
+        assert!(
+            (fast / slow - 4.0).abs() < 0.5,
+            "second order in the interval's rotation: {fast:e} at 10 °/s, {slow:e} at 5 °/s"
+        );
+    }
+
+    #[test]
+    fn instances_of_one_configuration_share_the_grid_steps_bit_for_bit() {
+        let p = Parameters {
+            truth_trajectory: 1,
+            turn_rate_dps: 7.0,
+            ..Default::default()
+        };
+        let mut first = Simulation::new(&p).unwrap();
+        first.advance_to(30.0).unwrap();
+        let k = first.grid_samples();
+        assert_eq!(k, 42, "3° at 7 °/s: 0.43 s, 42 samples");
+        assert!(first.companion().steps_computed() <= 3000 / k);
+        // Another run index: other INS errors, the same companion, taken from the memo.
+        let mut second = Simulation::new(&Parameters { run_index: 5, ..p }).unwrap();
+        second.advance_to(30.0).unwrap();
+        assert_ne!(second.run().errors(), first.run().errors());
+        assert_eq!(second.companion(), first.companion());
+        assert_eq!(second.companion().steps_computed(), 0);
+        // An instance that does not share computes the same bits itself.
+        let mut alone = Simulation::new(&p).unwrap();
+        alone.companion = Companion::new(alone.config(), SourceSet::ALL);
+        alone.advance_to(30.0).unwrap();
+        assert_eq!(alone.companion(), first.companion());
+        assert_eq!(alone.companion().steps_computed(), 3000 / k);
+        assert!(crate::covariance::shared_held_bytes() <= crate::covariance::SHARED_MAX_BYTES);
+    }
 
     #[test]
     fn protection_level_outputs_are_the_libraries_and_follow_the_tunable_risk() {
@@ -333,7 +565,7 @@ mod tests {
         );
         assert!((o.vpl_m - pl.vpl_m).abs() <= 1e-9 * pl.vpl_m);
         // σ_D ≈ 0.55 m at 12 s: the 5.3 m limit is ≈ 10σ away.
-        let (m, var) = sim.companion.vertical();
+        let (m, var) = sim.companion.nav_moments().vertical();
         let z = (p.val_m - m.abs()) / var.sqrt();
         assert!(o.p_val_exceeded > 0.0 && o.p_val_exceeded < 1e-15, "z {z}");
         p.integrity_risk = 1e-9;
@@ -343,9 +575,9 @@ mod tests {
         assert!((o9.hpl_m / o.hpl_m - ratio).abs() < 1e-12);
         assert!(o9.vpl_m > o.vpl_m);
         // The risk is part of the saved state.
-        let blob = sim.serialize_state();
+        let saved = sim.save();
         let mut other = Simulation::new(&Parameters::default()).unwrap();
-        other.deserialize_state(&blob).unwrap();
+        other.restore(&saved).unwrap();
         assert_eq!(other.outputs().hpl_m.to_bits(), o9.hpl_m.to_bits());
     }
 }

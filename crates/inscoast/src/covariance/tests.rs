@@ -739,9 +739,10 @@ fn the_simulation_reports_the_companion_sigma_and_exceedance() {
     assert!(out.sigma_h_m > 1.0 && out.sigma_h_m < 100.0);
 }
 
-/// In the turn the simulation feeds the companion the truth mechanization's end-of-step
-/// states (mid-point rule between them), `predict` the generator's exact mid-points: two
-/// second-order routes to the same σ, which must agree far below the 1e-3 of the checks.
+/// In the turn the simulation feeds the companion the truth mechanization's states, F held
+/// at each grid interval's middle (3° of heading per interval), `predict` the generator's
+/// exact mid-points of every IMU sample: two second-order routes to the same σ, which must
+/// agree far below the 1e-3 of the checks (measured: 9.4e-5 at 20 s).
 #[test]
 fn the_simulation_and_predict_agree_in_the_turn() {
     let mut p = Parameters::default();
@@ -752,7 +753,7 @@ fn the_simulation_and_predict_agree_in_the_turn() {
     let want = at_any(&ModelConfig::new(&p).unwrap(), 20.0);
     let d = rel(out.sigma_h_m, want.horizontal_rms_m());
     assert!(
-        d < 1e-5,
+        d < 2e-4,
         "{} vs {} ({d:.1e})",
         out.sigma_h_m,
         want.horizontal_rms_m()
