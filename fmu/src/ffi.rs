@@ -28,8 +28,11 @@ use crate::snapshot::Snapshot;
 pub type Fmi2Component = *mut c_void;
 pub type Fmi2ComponentEnvironment = *mut c_void;
 pub type Fmi2FmuState = *mut c_void;
-pub type Fmi2Status = c_int;
+pub type Fmi2Status = c_uint;
 pub type Fmi2Boolean = c_int;
+/// fmi2Type and fmi2StatusKind are C enums: `unsigned int` as the headers' binding has them.
+pub type Fmi2Type = c_uint;
+pub type Fmi2StatusKind = c_uint;
 pub type Fmi2ValueReference = c_uint;
 pub type Fmi2Real = f64;
 pub type Fmi2Integer = c_int;
@@ -364,7 +367,7 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2Instantiate(
     instance_name: Fmi2String,
-    fmu_type: c_int,
+    fmu_type: Fmi2Type,
     fmu_guid: Fmi2String,
     _fmu_resource_location: Fmi2String,
     functions: *const Fmi2CallbackFunctions,
@@ -861,7 +864,7 @@ pub unsafe extern "C" fn fmi2CancelStep(c: Fmi2Component) -> Fmi2Status {
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetStatus(
     c: Fmi2Component,
-    kind: c_int,
+    kind: Fmi2StatusKind,
     value: *mut Fmi2Status,
 ) -> Fmi2Status {
     unsafe {
@@ -885,7 +888,7 @@ pub unsafe extern "C" fn fmi2GetStatus(
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetRealStatus(
     c: Fmi2Component,
-    kind: c_int,
+    kind: Fmi2StatusKind,
     value: *mut Fmi2Real,
 ) -> Fmi2Status {
     unsafe {
@@ -909,7 +912,7 @@ pub unsafe extern "C" fn fmi2GetRealStatus(
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetIntegerStatus(
     c: Fmi2Component,
-    kind: c_int,
+    kind: Fmi2StatusKind,
     _value: *mut Fmi2Integer,
 ) -> Fmi2Status {
     unsafe { with(c, Func::GetIntegerStatus, |i| i.get_integer_status(kind)) }
@@ -920,7 +923,7 @@ pub unsafe extern "C" fn fmi2GetIntegerStatus(
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetBooleanStatus(
     c: Fmi2Component,
-    kind: c_int,
+    kind: Fmi2StatusKind,
     value: *mut Fmi2Boolean,
 ) -> Fmi2Status {
     unsafe {
@@ -944,7 +947,7 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn fmi2GetStringStatus(
     c: Fmi2Component,
-    kind: c_int,
+    kind: Fmi2StatusKind,
     _value: *mut Fmi2String,
 ) -> Fmi2Status {
     unsafe { with(c, Func::GetStringStatus, |i| i.get_string_status(kind)) }

@@ -29,7 +29,7 @@ pub enum Status {
 }
 
 /// fmi2Type: only Co-Simulation is provided.
-pub const FMI2_CO_SIMULATION: i32 = 1;
+pub const FMI2_CO_SIMULATION: u32 = 1;
 
 /// fmi2StatusKind.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -41,7 +41,7 @@ pub enum StatusKind {
 }
 
 impl StatusKind {
-    pub fn from_c(kind: i32) -> Option<StatusKind> {
+    pub fn from_c(kind: u32) -> Option<StatusKind> {
         match kind {
             0 => Some(StatusKind::DoStepStatus),
             1 => Some(StatusKind::PendingStatus),
@@ -132,20 +132,32 @@ impl Core {
 /// The outputs evaluated only when read (each costs microseconds of the companion).
 const DEFERRED: [&str; 4] = ["p_hal_exceeded", "p_val_exceeded", "hpl_m", "vpl_m"];
 
-/// Whether output slot `slot` is one of [`DEFERRED`].
-fn deferred_slot(slot: usize) -> bool {
-    static SLOTS: OnceLock<[bool; OUTPUT_COUNT]> = OnceLock::new();
-    SLOTS.get_or_init(|| {
-        let mut on = [false; OUTPUT_COUNT];
-        for (i, v) in VARIABLES
+/// One output row as the per-step check needs it.
+struct OutputRow {
+    name: &'static str,
+    deferred: bool,
+    probability: bool,
+}
+
+/// The output rows in slot order, built once from the table.
+fn output_rows() -> &'static [OutputRow] {
+    static ROWS: OnceLock<Vec<OutputRow>> = OnceLock::new();
+    ROWS.get_or_init(|| {
+        VARIABLES
             .iter()
             .filter(|v| v.causality == Causality::Output)
-            .enumerate()
-        {
-            on[i] = DEFERRED.contains(&v.name);
-        }
-        on
-    })[slot]
+            .map(|v| OutputRow {
+                name: v.name,
+                deferred: DEFERRED.contains(&v.name),
+                probability: v.name.starts_with("p_"),
+            })
+            .collect()
+    })
+}
+
+/// Whether output slot `slot` is one of [`DEFERRED`].
+fn deferred_slot(slot: usize) -> bool {
+    output_rows()[slot].deferred
 }
 
 /// A table row found by value reference, with its position among the rows of its causality
@@ -156,6 +168,8 @@ struct Row {
     /// `var.causality`, kept here so the per-value dispatch needs no second load.
     causality: Causality,
     slot: usize,
+    /// An output evaluated only when read ([`DEFERRED`]).
+    deferred: bool,
 }
 
 /// Table rows by (type, value reference), built once from the immutable table: one dense
@@ -179,6 +193,7 @@ fn lookup(kind: Kind, vr: u32) -> Option<Row> {
                 var,
                 causality: var.causality,
                 slot,
+                deferred: var.causality == Causality::Output && DEFERRED.contains(&var.name),
             });
         }
         index
@@ -215,16 +230,14 @@ fn boolean(x: i32) -> Result<Value, String> {
 /// to Error, as the standard prescribes) and a message naming the output and the parameter
 /// most likely to blame, never a NaN with fmi2OK.
 fn check_outputs(o: &[Value; OUTPUT_COUNT], deferred: bool, p: &Parameters) -> Outcome {
-    let bad = VARIABLES
+    let bad = output_rows()
         .iter()
-        .filter(|v| v.causality == Causality::Output)
         .zip(o)
-        .enumerate()
-        .filter(|(slot, _)| deferred_slot(*slot) == deferred)
-        .find_map(|(_, (v, value))| match *value {
-            Value::Real(x) if !x.is_finite() => Some((v.name, x, "must be finite")),
-            Value::Real(x) if v.name.starts_with("p_") && !(0.0..=1.0).contains(&x) => {
-                Some((v.name, x, "a probability must lie in [0, 1]"))
+        .filter(|(row, _)| row.deferred == deferred)
+        .find_map(|(row, value)| match *value {
+            Value::Real(x) if !x.is_finite() => Some((row.name, x, "must be finite")),
+            Value::Real(x) if row.probability && !(0.0..=1.0).contains(&x) => {
+                Some((row.name, x, "a probability must lie in [0, 1]"))
             }
             _ => None,
         });
@@ -268,7 +281,7 @@ impl Instance {
     /// model-exchange request or a GUID other than this FMU's.
     pub fn instantiate(
         name: Option<&str>,
-        fmu_type: i32,
+        fmu_type: u32,
         guid: Option<&str>,
         logger: Arc<dyn Logger>,
         logging_on: bool,
@@ -705,37 +718,45 @@ impl Instance {
                     out.len()
                 ));
             }
-            // The per-step read, only outputs asked for: compute them once, then copy. The
-            // deferred ones are evaluated only if one of them is asked for.
-            let first_is_output = vrs
-                .first()
-                .and_then(|&vr| lookup(kind, vr))
-                .is_some_and(|r| r.causality == Causality::Output);
-            let wants_deferred = || {
-                vrs.iter().any(|&vr| {
-                    lookup(kind, vr)
-                        .is_some_and(|r| r.causality == Causality::Output && deferred_slot(r.slot))
-                })
-            };
-            if first_is_output {
-                let deferred = !s.core.deferred_ready && wants_deferred();
-                if s.core.outputs.is_none() || deferred {
-                    s.outputs(deferred)?;
-                }
-            }
+            // The per-step read, outputs first: computed once per step, then copied; the
+            // deferred ones are evaluated when the first of them is asked for.
             let mut done = 0;
-            if let Some(outputs) = s.core.outputs.as_ref() {
-                for (&vr, dest) in vrs.iter().zip(out.iter_mut()) {
+            while let Some(Row {
+                causality: Causality::Output,
+                ..
+            }) = vrs.get(done).and_then(|&vr| lookup(kind, vr))
+            {
+                if s.core.outputs.is_none() {
+                    s.outputs(false)?;
+                }
+                let ready = s.core.deferred_ready;
+                let Some(outputs) = s.core.outputs.as_ref() else {
+                    break;
+                };
+                let mut wants_deferred = false;
+                for (&vr, dest) in vrs.iter().zip(out.iter_mut()).skip(done) {
                     match lookup(kind, vr) {
                         Some(Row {
                             causality: Causality::Output,
                             slot,
+                            deferred,
                             ..
-                        }) => *dest = convert(outputs[slot]),
+                        }) if ready || !deferred => *dest = convert(outputs[slot]),
+                        Some(Row {
+                            causality: Causality::Output,
+                            ..
+                        }) => {
+                            wants_deferred = true;
+                            break;
+                        }
                         _ => break,
                     }
                     done += 1;
                 }
+                if !wants_deferred {
+                    break;
+                }
+                s.outputs(true)?;
             }
             for (&vr, dest) in vrs.iter().zip(out.iter_mut()).skip(done) {
                 let Row { var, slot, .. } =
@@ -889,14 +910,14 @@ impl Instance {
 
     /// fmi2GetStatus: only fmi2DoStepStatus, which is the last step's status (always
     /// fmi2OK, since a step either completes or errs).
-    pub fn get_status(&mut self, kind: i32) -> Result<Status, Status> {
+    pub fn get_status(&mut self, kind: u32) -> Result<Status, Status> {
         self.status_query(Func::GetStatus, kind, StatusKind::DoStepStatus, |_| {
             Status::Ok
         })
     }
 
     /// fmi2GetRealStatus: fmi2LastSuccessfulTime.
-    pub fn get_real_status(&mut self, kind: i32) -> Result<f64, Status> {
+    pub fn get_real_status(&mut self, kind: u32) -> Result<f64, Status> {
         self.status_query(
             Func::GetRealStatus,
             kind,
@@ -906,14 +927,14 @@ impl Instance {
     }
 
     /// fmi2GetBooleanStatus: fmi2Terminated, always false (the model never asks to stop).
-    pub fn get_boolean_status(&mut self, kind: i32) -> Result<bool, Status> {
+    pub fn get_boolean_status(&mut self, kind: u32) -> Result<bool, Status> {
         self.status_query(Func::GetBooleanStatus, kind, StatusKind::Terminated, |_| {
             false
         })
     }
 
     /// fmi2GetIntegerStatus: FMI 2.0 defines no integer status.
-    pub fn get_integer_status(&mut self, kind: i32) -> Status {
+    pub fn get_integer_status(&mut self, kind: u32) -> Status {
         let k = StatusKind::from_c(kind).map_or(kind.to_string(), |k| k.name().to_string());
         self.unsupported(
             Func::GetIntegerStatus,
@@ -923,7 +944,7 @@ impl Instance {
 
     /// fmi2GetStringStatus: fmi2PendingStatus exists only while a step is pending, and this
     /// FMU never returns fmi2Pending.
-    pub fn get_string_status(&mut self, kind: i32) -> Status {
+    pub fn get_string_status(&mut self, kind: u32) -> Status {
         let k = StatusKind::from_c(kind).map_or(kind.to_string(), |k| k.name().to_string());
         self.unsupported(
             Func::GetStringStatus,
@@ -934,7 +955,7 @@ impl Instance {
     fn status_query<T>(
         &mut self,
         f: Func,
-        kind: i32,
+        kind: u32,
         wanted: StatusKind,
         value: impl FnOnce(&Self) -> T,
     ) -> Result<T, Status> {

@@ -7,6 +7,9 @@
 //! reference and logs; [`snapshot`] saves and serializes FMU states. The built `cdylib`
 //! (`libinscoast_fmu.so`) is packaged as `binaries/linux64/InsCoast.so` by `cargo xtask fmu`.
 
+#![deny(unsafe_code)]
+
+#[allow(unsafe_code)]
 pub mod ffi;
 pub mod instance;
 pub mod machine;

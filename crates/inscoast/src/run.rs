@@ -31,17 +31,22 @@ impl NavErrors {
         self.pos_ned_m.x.hypot(self.pos_ned_m.y)
     }
 
-    /// The error of `ins` with respect to `truth`.
-    pub fn between(ins: &NavState, truth: &NavState) -> Self {
+    /// The position part of [`NavErrors::between`] alone, N, E, D (m): what a per-sample
+    /// alert-limit check needs, without the attitude's Euler angles.
+    pub fn position_between(ins: &NavState, truth: &NavState) -> Vector3<f64> {
         let s = truth.lat_rad.sin();
         let h = truth.height_m;
-        let pos_ned_m = Vector3::new(
+        Vector3::new(
             (ins.lat_rad - truth.lat_rad) * (meridian_radius_m(s) + h),
             (ins.lon_rad - truth.lon_rad) * (transverse_radius_m(s) + h) * truth.lat_rad.cos(),
             -(ins.height_m - truth.height_m),
-        );
+        )
+    }
+
+    /// The error of `ins` with respect to `truth`.
+    pub fn between(ins: &NavState, truth: &NavState) -> Self {
         Self {
-            pos_ned_m,
+            pos_ned_m: Self::position_between(ins, truth),
             vel_ned_mps: ins.vel_ned_mps - truth.vel_ned_mps,
             att_rpy_rad: to_euler_rad(&(ins.q_nb * truth.q_nb.inverse())),
         }

@@ -23,7 +23,7 @@ use crate::config::{ConfigError, ModelConfig, Trajectory};
 use crate::covariance::{Companion, HORIZON_S, TruthPoint};
 use crate::integrity::protection;
 use crate::mechanization::ImuSample;
-use crate::run::{Run, RunState};
+use crate::run::{NavErrors, Run, RunState};
 use crate::source::SourceSet;
 use model_description::{Inputs, Outputs, Parameters, ValueError};
 use nalgebra::Vector3;
@@ -99,6 +99,8 @@ pub struct Simulation {
     grid_start_samples: u64,
     grid_mid: [Option<TruthPoint>; 2],
     deferred: OnceLock<Deferred>,
+    /// `run.errors()` now, kept from the last sample so that outputs need not recompute it.
+    errors: NavErrors,
 }
 
 /// IMU samples per companion interval for `cfg`: the whole number of samples nearest
@@ -136,10 +138,12 @@ impl Simulation {
             grid_start_samples: 0,
             grid_mid: [None; 2],
             deferred: OnceLock::new(),
+            errors: NavErrors::default(),
             cfg,
         };
         sim.set_inputs(&d);
-        sim.update_latches();
+        sim.errors = sim.run.errors();
+        sim.update_latches(&sim.errors.pos_ned_m.clone());
         Ok(sim)
     }
 
@@ -238,6 +242,7 @@ impl Simulation {
         }
         if self.gnss_available {
             self.run.reinitialise();
+            self.errors = self.run.errors();
             let now = self.run.samples_done();
             let h_s = (now - self.grid_start_samples) as f64 * self.cfg.dt_s;
             let here = self.truth_point();
@@ -252,7 +257,14 @@ impl Simulation {
         let k = self.grid_samples;
         while self.run.samples_done() < target {
             self.run.step();
-            self.update_latches();
+            // The full errors (Euler angles included) only where the outputs read them.
+            let pos = if self.run.samples_done() == target {
+                self.errors = self.run.errors();
+                self.errors.pos_ned_m
+            } else {
+                NavErrors::position_between(self.run.ins(), self.run.truth().state())
+            };
+            self.update_latches(&pos);
             let n = self.run.samples_done() - self.grid_start_samples;
             // The interval's middle: one sample for even k, the two around it for odd k.
             if n == k / 2 || n == k.div_ceil(2) || n == k {
@@ -304,10 +316,10 @@ impl Simulation {
         }
     }
 
-    fn update_latches(&mut self) {
-        let e = self.run.errors();
-        self.hal_exceeded |= e.horizontal_m() > self.hal_m;
-        self.val_exceeded |= e.pos_ned_m.z.abs() > self.val_m;
+    /// Latches the alert flags for the position error `pos` (N, E, D, m) of this sample.
+    fn update_latches(&mut self, pos: &Vector3<f64>) {
+        self.hal_exceeded |= pos.x.hypot(pos.y) > self.hal_m;
+        self.val_exceeded |= pos.z.abs() > self.val_m;
     }
 
     fn derived(&self) -> &Deferred {
@@ -354,7 +366,7 @@ impl Simulation {
     /// FMU computes after every step, taking the others from
     /// [`Simulation::deferred_outputs`] only when they are read.
     pub fn immediate_outputs(&self) -> Outputs {
-        let e = self.run.errors();
+        let e = &self.errors;
         let ins = self.run.ins();
         Outputs {
             pos_err_n_m: e.pos_ned_m.x,
@@ -455,6 +467,7 @@ impl Simulation {
         self.grid_start_samples = g;
         self.grid_mid = s.grid_mid;
         self.deferred = OnceLock::new();
+        self.errors = self.run.errors();
         Some(())
     }
 }
