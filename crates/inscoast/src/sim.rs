@@ -450,7 +450,7 @@ impl Simulation {
         if g < s.coast_start_samples
             || g > s.run.samples_done
             || s.run.samples_done - g >= k
-            || (g - s.coast_start_samples) % k != 0
+            || !(g - s.coast_start_samples).is_multiple_of(k)
         {
             return None;
         }
@@ -490,7 +490,7 @@ mod tests {
             sim.advance_to(n as f64 * dt).unwrap();
             let here = sim.truth_point();
             reference.propagate(dt, &here.state, &here.f_n_mps2);
-            if n % k == 0 {
+            if n.is_multiple_of(k) {
                 let (a, b) = (
                     sim.outputs().sigma_h_m,
                     reference.nav_moments().horizontal_rms_m(),
