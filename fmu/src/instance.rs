@@ -29,7 +29,7 @@ pub enum Status {
 }
 
 /// fmi2Type: only Co-Simulation is provided.
-pub const FMI2_CO_SIMULATION: i32 = 1;
+pub const FMI2_CO_SIMULATION: u32 = 1;
 
 /// fmi2StatusKind.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -41,7 +41,7 @@ pub enum StatusKind {
 }
 
 impl StatusKind {
-    pub fn from_c(kind: i32) -> Option<StatusKind> {
+    pub fn from_c(kind: u32) -> Option<StatusKind> {
         match kind {
             0 => Some(StatusKind::DoStepStatus),
             1 => Some(StatusKind::PendingStatus),
@@ -107,7 +107,10 @@ pub(crate) struct Core {
     /// Built from `params` when first needed; dropped when a fixed parameter changes.
     pub sim: Option<Simulation>,
     /// The outputs of `sim` now, in table order; `None` after anything that changes them.
+    /// The deferred slots ([`deferred_slot`]) are valid only when `deferred_ready`.
     pub outputs: Option<[Value; OUTPUT_COUNT]>,
+    /// Whether the deferred outputs in `outputs` have been evaluated.
+    pub deferred_ready: bool,
 }
 
 impl Core {
@@ -121,8 +124,40 @@ impl Core {
             time_s: 0.0,
             sim: None,
             outputs: None,
+            deferred_ready: false,
         }
     }
+}
+
+/// The outputs evaluated only when read (each costs microseconds of the companion).
+const DEFERRED: [&str; 4] = ["p_hal_exceeded", "p_val_exceeded", "hpl_m", "vpl_m"];
+
+/// One output row as the per-step check needs it.
+struct OutputRow {
+    name: &'static str,
+    deferred: bool,
+    probability: bool,
+}
+
+/// The output rows in slot order, built once from the table.
+fn output_rows() -> &'static [OutputRow] {
+    static ROWS: OnceLock<Vec<OutputRow>> = OnceLock::new();
+    ROWS.get_or_init(|| {
+        VARIABLES
+            .iter()
+            .filter(|v| v.causality == Causality::Output)
+            .map(|v| OutputRow {
+                name: v.name,
+                deferred: DEFERRED.contains(&v.name),
+                probability: v.name.starts_with("p_"),
+            })
+            .collect()
+    })
+}
+
+/// Whether output slot `slot` is one of [`DEFERRED`].
+fn deferred_slot(slot: usize) -> bool {
+    output_rows()[slot].deferred
 }
 
 /// A table row found by value reference, with its position among the rows of its causality
@@ -133,6 +168,8 @@ struct Row {
     /// `var.causality`, kept here so the per-value dispatch needs no second load.
     causality: Causality,
     slot: usize,
+    /// An output evaluated only when read ([`DEFERRED`]).
+    deferred: bool,
 }
 
 /// Table rows by (type, value reference), built once from the immutable table: one dense
@@ -156,6 +193,7 @@ fn lookup(kind: Kind, vr: u32) -> Option<Row> {
                 var,
                 causality: var.causality,
                 slot,
+                deferred: var.causality == Causality::Output && DEFERRED.contains(&var.name),
             });
         }
         index
@@ -187,25 +225,21 @@ fn boolean(x: i32) -> Result<Value, String> {
     }
 }
 
-/// After every step: a non-finite output, or a probability outside [0, 1], ends the step
-/// with fmi2Error (the instance goes to Error, as the standard prescribes) and a message
-/// naming the output and the parameter most likely to blame, never a NaN with fmi2OK.
-fn check_outputs(o: &Outputs, p: &Parameters) -> Outcome {
-    let bad = VARIABLES
+/// After every step (for the deferred outputs: when they are evaluated): a non-finite
+/// output, or a probability outside [0, 1], ends the call with fmi2Error (the instance goes
+/// to Error, as the standard prescribes) and a message naming the output and the parameter
+/// most likely to blame, never a NaN with fmi2OK.
+fn check_outputs(o: &[Value; OUTPUT_COUNT], deferred: bool, p: &Parameters) -> Outcome {
+    let bad = output_rows()
         .iter()
-        .filter(|v| v.causality == Causality::Output)
-        .zip(o.values())
-        .find_map(|(v, value)| match value {
-            Value::Real(x) if !x.is_finite() => Some((v.name, x, "must be finite")),
+        .zip(o)
+        .filter(|(row, _)| row.deferred == deferred)
+        .find_map(|(row, value)| match *value {
+            Value::Real(x) if !x.is_finite() => Some((row.name, x, "must be finite")),
+            Value::Real(x) if row.probability && !(0.0..=1.0).contains(&x) => {
+                Some((row.name, x, "a probability must lie in [0, 1]"))
+            }
             _ => None,
-        })
-        .or_else(|| {
-            let x = o.p_hal_exceeded;
-            (!(0.0..=1.0).contains(&x)).then_some((
-                "p_hal_exceeded",
-                x,
-                "a probability must lie in [0, 1]",
-            ))
         });
     match bad {
         None => Ok(()),
@@ -247,7 +281,7 @@ impl Instance {
     /// model-exchange request or a GUID other than this FMU's.
     pub fn instantiate(
         name: Option<&str>,
-        fmu_type: i32,
+        fmu_type: u32,
         guid: Option<&str>,
         logger: Arc<dyn Logger>,
         logging_on: bool,
@@ -452,13 +486,38 @@ impl Instance {
         Ok(self.core.sim.as_mut().expect("just built"))
     }
 
-    fn outputs(&mut self) -> Outcome<&[Value; OUTPUT_COUNT]> {
+    /// The outputs now; with `deferred`, the deferred ones too (evaluated on their first
+    /// read and checked).
+    fn outputs(&mut self, deferred: bool) -> Outcome<&[Value; OUTPUT_COUNT]> {
         if self.core.outputs.is_none() {
             if self.core.state == State::Error && self.core.sim.is_none() {
                 return Err("no outputs: the error came before the model was built".into());
             }
-            let o = self.sim()?.outputs().values();
+            let o = self.sim()?.immediate_outputs().values();
             self.core.outputs = Some(o);
+            self.core.deferred_ready = false;
+        }
+        if deferred && !self.core.deferred_ready {
+            let core = &mut self.core;
+            let (Some(sim), Some(values)) = (core.sim.as_ref(), core.outputs.as_mut()) else {
+                return Err("internal: outputs without a model".into());
+            };
+            let d = sim.deferred_outputs();
+            let all = Outputs {
+                p_hal_exceeded: d.p_hal_exceeded,
+                p_val_exceeded: d.p_val_exceeded,
+                hpl_m: d.hpl_m,
+                vpl_m: d.vpl_m,
+                ..Outputs::default()
+            }
+            .values();
+            for (slot, v) in all.into_iter().enumerate() {
+                if deferred_slot(slot) {
+                    values[slot] = v;
+                }
+            }
+            check_outputs(values, true, &core.params)?;
+            core.deferred_ready = true;
         }
         Ok(self.core.outputs.as_ref().expect("just computed"))
     }
@@ -556,9 +615,10 @@ impl Instance {
             sim.set_inputs(&core.inputs);
             sim.advance_to(end - start).map_err(|e| e.to_string())?;
             core.time_s = end;
-            let outputs = sim.outputs();
-            check_outputs(&outputs, &core.params)?;
-            core.outputs = Some(outputs.values());
+            let outputs = sim.immediate_outputs().values();
+            check_outputs(&outputs, false, &core.params)?;
+            core.outputs = Some(outputs);
+            core.deferred_ready = false;
             Ok(())
         }))
     }
@@ -658,27 +718,45 @@ impl Instance {
                     out.len()
                 ));
             }
-            // The per-step read, only outputs asked for: compute them once, then copy.
-            let first_is_output = vrs
-                .first()
-                .and_then(|&vr| lookup(kind, vr))
-                .is_some_and(|r| r.causality == Causality::Output);
-            if first_is_output && s.core.outputs.is_none() {
-                s.outputs()?;
-            }
+            // The per-step read, outputs first: computed once per step, then copied; the
+            // deferred ones are evaluated when the first of them is asked for.
             let mut done = 0;
-            if let Some(outputs) = s.core.outputs.as_ref() {
-                for (&vr, dest) in vrs.iter().zip(out.iter_mut()) {
+            while let Some(Row {
+                causality: Causality::Output,
+                ..
+            }) = vrs.get(done).and_then(|&vr| lookup(kind, vr))
+            {
+                if s.core.outputs.is_none() {
+                    s.outputs(false)?;
+                }
+                let ready = s.core.deferred_ready;
+                let Some(outputs) = s.core.outputs.as_ref() else {
+                    break;
+                };
+                let mut wants_deferred = false;
+                for (&vr, dest) in vrs.iter().zip(out.iter_mut()).skip(done) {
                     match lookup(kind, vr) {
                         Some(Row {
                             causality: Causality::Output,
                             slot,
+                            deferred,
                             ..
-                        }) => *dest = convert(outputs[slot]),
+                        }) if ready || !deferred => *dest = convert(outputs[slot]),
+                        Some(Row {
+                            causality: Causality::Output,
+                            ..
+                        }) => {
+                            wants_deferred = true;
+                            break;
+                        }
                         _ => break,
                     }
                     done += 1;
                 }
+                if !wants_deferred {
+                    break;
+                }
+                s.outputs(true)?;
             }
             for (&vr, dest) in vrs.iter().zip(out.iter_mut()).skip(done) {
                 let Row { var, slot, .. } =
@@ -688,8 +766,9 @@ impl Instance {
                     Causality::Input => s.core.inputs.get(var.name),
                     Causality::Output => {
                         // Computed once per step, on the first read.
-                        if s.core.outputs.is_none() {
-                            s.outputs()?;
+                        let deferred = deferred_slot(slot) && !s.core.deferred_ready;
+                        if s.core.outputs.is_none() || deferred {
+                            s.outputs(deferred)?;
                         }
                         s.core.outputs.as_ref().map(|o| o[slot])
                     }
@@ -831,14 +910,14 @@ impl Instance {
 
     /// fmi2GetStatus: only fmi2DoStepStatus, which is the last step's status (always
     /// fmi2OK, since a step either completes or errs).
-    pub fn get_status(&mut self, kind: i32) -> Result<Status, Status> {
+    pub fn get_status(&mut self, kind: u32) -> Result<Status, Status> {
         self.status_query(Func::GetStatus, kind, StatusKind::DoStepStatus, |_| {
             Status::Ok
         })
     }
 
     /// fmi2GetRealStatus: fmi2LastSuccessfulTime.
-    pub fn get_real_status(&mut self, kind: i32) -> Result<f64, Status> {
+    pub fn get_real_status(&mut self, kind: u32) -> Result<f64, Status> {
         self.status_query(
             Func::GetRealStatus,
             kind,
@@ -848,14 +927,14 @@ impl Instance {
     }
 
     /// fmi2GetBooleanStatus: fmi2Terminated, always false (the model never asks to stop).
-    pub fn get_boolean_status(&mut self, kind: i32) -> Result<bool, Status> {
+    pub fn get_boolean_status(&mut self, kind: u32) -> Result<bool, Status> {
         self.status_query(Func::GetBooleanStatus, kind, StatusKind::Terminated, |_| {
             false
         })
     }
 
     /// fmi2GetIntegerStatus: FMI 2.0 defines no integer status.
-    pub fn get_integer_status(&mut self, kind: i32) -> Status {
+    pub fn get_integer_status(&mut self, kind: u32) -> Status {
         let k = StatusKind::from_c(kind).map_or(kind.to_string(), |k| k.name().to_string());
         self.unsupported(
             Func::GetIntegerStatus,
@@ -865,7 +944,7 @@ impl Instance {
 
     /// fmi2GetStringStatus: fmi2PendingStatus exists only while a step is pending, and this
     /// FMU never returns fmi2Pending.
-    pub fn get_string_status(&mut self, kind: i32) -> Status {
+    pub fn get_string_status(&mut self, kind: u32) -> Status {
         let k = StatusKind::from_c(kind).map_or(kind.to_string(), |k| k.name().to_string());
         self.unsupported(
             Func::GetStringStatus,
@@ -876,7 +955,7 @@ impl Instance {
     fn status_query<T>(
         &mut self,
         f: Func,
-        kind: i32,
+        kind: u32,
         wanted: StatusKind,
         value: impl FnOnce(&Self) -> T,
     ) -> Result<T, Status> {
