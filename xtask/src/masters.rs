@@ -139,6 +139,26 @@ pub(crate) fn external(fmu: &Path, bin: &Path, clock: &mut Clock) -> Result<()> 
         || dask_check(&py, fmu, &out_dir),
     );
 
+    tally.check(
+        "Dask integrity (IS run ranges on 2 workers) vs one machine",
+        || {
+            let exe = target_dir().join("release").join("inscoast");
+            let o = capture(
+                Command::new(&py)
+                    .arg(root().join("examples").join("dask_campaign.py"))
+                    .arg("integrity-check")
+                    .arg("--inscoast")
+                    .arg(&exe),
+            )?;
+            let t = text(&o);
+            if o.status.success() && t.contains("equals the one-machine run") {
+                Ok(t.trim().to_string())
+            } else {
+                Err(anyhow!("failed ({}):\n{t}", o.status))
+            }
+        },
+    );
+
     tally.clock.report();
     println!(
         "\nexternal FMI checks (fmpy, fmutool, libcosimpy, Dask):\nmasters: {} passed, {} failed",
