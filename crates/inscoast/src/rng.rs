@@ -175,6 +175,39 @@ fn standard_normals_on<const N: usize>(
     z
 }
 
+/// Three successive standard normal draws per lane (`[draw][lane]`), the same bits as three
+/// calls of [`standard_normals_on`]: the path's kernel makes the three first attempts with
+/// its constants loaded once; a lane that rejects draw k is rewound to the counter before
+/// that draw and draws k and its successors again with `rand_distr`, in stream order.
+#[inline(always)]
+fn standard_normals3_on<const N: usize>(
+    path: VerifiedPath,
+    x_tab: &[f64; 257],
+    source: Source,
+    counters: &mut [u64; N],
+) -> [[f64; N]; 3] {
+    let start = *counters;
+    let mut z = [[0.0; N]; 3];
+    let Some(reject) = crate::simd::ziggurat_first_k::<N, 3>(path, counters, x_tab, &mut z) else {
+        return std::array::from_fn(|_| standard_normals_on(path, x_tab, source, counters));
+    };
+    let any = reject[0] | reject[1] | reject[2];
+    if any != 0 {
+        for l in 0..N {
+            if any >> l & 1 == 0 {
+                continue;
+            }
+            let k = (0..3).find(|&k| reject[k] >> l & 1 != 0).unwrap_or(0);
+            let mut r = SplitMix64::from_key(start[l].wrapping_add(GAMMA.wrapping_mul(k as u64)));
+            for zk in &mut z[k..] {
+                zk[l] = r.sample(StandardNormal);
+            }
+            counters[l] = r.x;
+        }
+    }
+    z
+}
+
 /// A change of measure at the seam where standard normals are made (see the module header).
 pub trait Tilt: Send + Sync + std::fmt::Debug {
     /// The value source `source` consumes in place of its standard normal draw `z`.
@@ -290,9 +323,33 @@ where
 {
     #[inline(always)]
     fn normals3(&mut self, source: Source) -> Vector3<Lanes<N>> {
-        let x = self.normals(source);
-        let y = self.normals(source);
-        let z = self.normals(source);
+        if !crate::simd::has_ziggurat_kernel::<N>(self.path) {
+            // The lane loop, draw by draw (the baseline compiles this best).
+            let x = self.normals(source);
+            let y = self.normals(source);
+            let z = self.normals(source);
+            return Vector3::new(
+                Lanes::<N>::from_array(x),
+                Lanes::<N>::from_array(y),
+                Lanes::<N>::from_array(z),
+            );
+        }
+        let [mut x, mut y, mut z] = standard_normals3_on(
+            self.path,
+            self.x_tab,
+            source,
+            &mut self.counters[source.index()],
+        );
+        if self.tilted {
+            // Each lane's tilt sees its draws in consumption order: x, y, z.
+            for w in [&mut x, &mut y, &mut z] {
+                for (wl, t) in w.iter_mut().zip(&mut self.tilts) {
+                    if let Some(t) = &mut t.0 {
+                        *wl = t.draw(source, *wl);
+                    }
+                }
+            }
+        }
         Vector3::new(
             Lanes::<N>::from_array(x),
             Lanes::<N>::from_array(y),
@@ -444,9 +501,43 @@ mod tests {
             }
             assert!(tail > 0, "the tail branch was not reached");
         }
+        /// Three successive draws per lane at once, as the IMU error model asks for them.
+        fn check3<const N: usize>(draws: usize) {
+            let keys: [u64; N] =
+                std::array::from_fn(|l| stream_key(6, l as u64, Source::AccelWhite));
+            let mut counters = keys;
+            let mut refs = keys.map(SplitMix64::from_key);
+            let (mut tail, mut redrawn_later) = (0, 0);
+            for _ in 0..draws {
+                let z = standard_normals3_on(
+                    VerifiedPath::current(),
+                    ziggurat_x(),
+                    Source::AccelWhite,
+                    &mut counters,
+                );
+                for l in 0..N {
+                    for (k, zk) in z.iter().enumerate() {
+                        let before = refs[l].x;
+                        let want: f64 = refs[l].sample(StandardNormal);
+                        assert_eq!(zk[l].to_bits(), want.to_bits(), "lane {l} draw {k}");
+                        tail += (want.abs() > 3.654_152_885_361_009) as u32;
+                        // More than one word consumed: the first attempt was rejected.
+                        redrawn_later += (k > 0 && refs[l].x.wrapping_sub(before) != GAMMA) as u32;
+                    }
+                    assert_eq!(counters[l], refs[l].x, "lane {l} counter");
+                }
+            }
+            assert!(tail > 0, "the tail branch was not reached");
+            assert!(
+                redrawn_later > 0,
+                "no rejection after the first draw of three"
+            );
+        }
         check::<1>(200_000);
         check::<4>(100_000);
         check::<8>(50_000);
+        check3::<4>(50_000);
+        check3::<8>(30_000);
         // And with each path's vector instructions (the lane count the path uses).
         struct Check;
         impl crate::simd::Kernel for Check {
@@ -458,6 +549,7 @@ mod tests {
                 check::<N>(50_000);
                 check::<4>(50_000);
                 check::<8>(50_000);
+                check3::<N>(50_000);
             }
         }
         for p in crate::simd::SimdPath::ALL {

@@ -247,19 +247,52 @@ pub fn ziggurat_first<const N: usize>(
     tab: &[f64; 257],
     z: &mut [f64; N],
 ) -> Option<u32> {
+    let mut z3 = [[0.0; N]; 1];
+    let r = ziggurat_first_k::<N, 1>(path, counters, tab, &mut z3)?;
+    *z = z3[0];
+    Some(r[0])
+}
+
+/// Whether [`ziggurat_first`] has a vector kernel for `N` lanes on `path`.
+#[inline(always)]
+pub fn has_ziggurat_kernel<const N: usize>(path: VerifiedPath) -> bool {
+    cfg!(target_arch = "x86_64")
+        && ((N == 8 && path.0 == SimdPath::Avx512) || (N == 4 && path.0 == SimdPath::Avx2))
+}
+
+/// `K` successive first attempts per lane (draws `k = 0..K` of each lane's stream, counters
+/// advanced by K·γ), as [`ziggurat_first`] K times but with the constants loaded once: the
+/// candidates in `z[k]`, the reject bits of draw `k` in the k-th mask. A lane that rejects
+/// draw k leaves its later candidates meaningless (the real draw k consumes more words);
+/// the caller redraws that lane from draw k on.
+#[inline(always)]
+pub fn ziggurat_first_k<const N: usize, const K: usize>(
+    path: VerifiedPath,
+    counters: &mut [u64; N],
+    tab: &[f64; 257],
+    z: &mut [[f64; N]; K],
+) -> Option<[u32; K]> {
     #[cfg(target_arch = "x86_64")]
     {
         if N == 8 && path.0 == SimdPath::Avx512 {
             let c: &mut [u64; 8] = counters.as_mut_slice().try_into().ok()?;
-            let z: &mut [f64; 8] = z.as_mut_slice().try_into().ok()?;
+            let mut z8 = [[0.0; 8]; K];
             // SAFETY: a `VerifiedPath` of Avx512 exists only where the CPU has it.
-            return Some(unsafe { first_attempt_x8(c, tab, z) });
+            let r = unsafe { first_attempt_x8::<K>(c, tab, &mut z8) };
+            for (zk, z8k) in z.iter_mut().zip(&z8) {
+                zk.copy_from_slice(z8k);
+            }
+            return Some(r);
         }
         if N == 4 && path.0 == SimdPath::Avx2 {
             let c: &mut [u64; 4] = counters.as_mut_slice().try_into().ok()?;
-            let z: &mut [f64; 4] = z.as_mut_slice().try_into().ok()?;
+            let mut z4 = [[0.0; 4]; K];
             // SAFETY: a `VerifiedPath` of Avx2 exists only where the CPU has it.
-            return Some(unsafe { first_attempt_x4(c, tab, z) });
+            let r = unsafe { first_attempt_x4::<K>(c, tab, &mut z4) };
+            for (zk, z4k) in z.iter_mut().zip(&z4) {
+                zk.copy_from_slice(z4k);
+            }
+            return Some(r);
         }
     }
     let _ = (path, counters, tab, z);
@@ -269,35 +302,50 @@ pub fn ziggurat_first<const N: usize>(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq")]
 #[inline]
-fn first_attempt_x8(counters: &mut [u64; 8], tab: &[f64; 257], z: &mut [f64; 8]) -> u32 {
+fn first_attempt_x8<const K: usize>(
+    counters: &mut [u64; 8],
+    tab: &[f64; 257],
+    z: &mut [[f64; 8]; K],
+) -> [u32; K] {
     use std::arch::x86_64::*;
     let k = |x: u64| _mm512_set1_epi64(x as i64);
-    // SAFETY: 8 u64 in, 8 u64 out.
-    let c = unsafe { _mm512_loadu_si512(counters.as_ptr().cast()) };
-    let c = _mm512_add_epi64(c, k(GAMMA));
+    // SAFETY: 8 u64 in.
+    let mut c = unsafe { _mm512_loadu_si512(counters.as_ptr().cast()) };
+    let mut reject = [0; K];
+    for (zk, rk) in z.iter_mut().zip(&mut reject) {
+        c = _mm512_add_epi64(c, k(GAMMA));
+        let mut b = _mm512_xor_si512(c, _mm512_srli_epi64::<30>(c));
+        b = _mm512_mullo_epi64(b, k(MIX1));
+        b = _mm512_xor_si512(b, _mm512_srli_epi64::<27>(b));
+        b = _mm512_mullo_epi64(b, k(MIX2));
+        b = _mm512_xor_si512(b, _mm512_srli_epi64::<31>(b));
+        let i = _mm512_and_si512(b, k(0xff));
+        // SAFETY: i ≤ 255, so i and i + 1 index the 257-entry table (x_{i+1} read from the
+        // table shifted by one).
+        let lo = unsafe { _mm512_i64gather_pd::<8>(i, tab.as_ptr()) };
+        let hi = unsafe { _mm512_i64gather_pd::<8>(i, tab.as_ptr().add(1)) };
+        let u = _mm512_sub_pd(
+            _mm512_castsi512_pd(_mm512_or_si512(_mm512_srli_epi64::<12>(b), k(1024 << 52))),
+            _mm512_set1_pd(3.0),
+        );
+        let x = _mm512_mul_pd(u, lo);
+        // SAFETY: 8 f64 out.
+        unsafe { _mm512_storeu_pd(zk.as_mut_ptr(), x) };
+        *rk = _mm512_cmp_pd_mask::<_CMP_GE_OQ>(_mm512_abs_pd(x), hi) as u32;
+    }
+    // SAFETY: 8 u64 out.
     unsafe { _mm512_storeu_si512(counters.as_mut_ptr().cast(), c) };
-    let mut b = _mm512_xor_si512(c, _mm512_srli_epi64::<30>(c));
-    b = _mm512_mullo_epi64(b, k(MIX1));
-    b = _mm512_xor_si512(b, _mm512_srli_epi64::<27>(b));
-    b = _mm512_mullo_epi64(b, k(MIX2));
-    b = _mm512_xor_si512(b, _mm512_srli_epi64::<31>(b));
-    let i = _mm512_and_si512(b, k(0xff));
-    // SAFETY: i ≤ 255, so i and i + 1 index the 257-entry table.
-    let lo = unsafe { _mm512_i64gather_pd::<8>(i, tab.as_ptr()) };
-    let hi = unsafe { _mm512_i64gather_pd::<8>(_mm512_add_epi64(i, k(1)), tab.as_ptr()) };
-    let u = _mm512_sub_pd(
-        _mm512_castsi512_pd(_mm512_or_si512(_mm512_srli_epi64::<12>(b), k(1024 << 52))),
-        _mm512_set1_pd(3.0),
-    );
-    let x = _mm512_mul_pd(u, lo);
-    unsafe { _mm512_storeu_pd(z.as_mut_ptr(), x) };
-    _mm512_cmp_pd_mask::<_CMP_GE_OQ>(_mm512_abs_pd(x), hi) as u32
+    reject
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
-fn first_attempt_x4(counters: &mut [u64; 4], tab: &[f64; 257], z: &mut [f64; 4]) -> u32 {
+fn first_attempt_x4<const K: usize>(
+    counters: &mut [u64; 4],
+    tab: &[f64; 257],
+    z: &mut [[f64; 4]; K],
+) -> [u32; K] {
     use std::arch::x86_64::*;
     let k = |x: u64| _mm256_set1_epi64x(x as i64);
     // a·m mod 2⁶⁴ from 32×32→64 products: lo·lo + ((hi·lo + lo·hi) << 32).
@@ -308,27 +356,34 @@ fn first_attempt_x4(counters: &mut [u64; 4], tab: &[f64; 257], z: &mut [f64; 4])
         let lh = _mm256_mul_epu32(a, m_hi);
         _mm256_add_epi64(ll, _mm256_slli_epi64::<32>(_mm256_add_epi64(hl, lh)))
     };
-    // SAFETY: 4 u64 in, 4 u64 out.
-    let c = unsafe { _mm256_loadu_si256(counters.as_ptr().cast()) };
-    let c = _mm256_add_epi64(c, k(GAMMA));
+    // SAFETY: 4 u64 in.
+    let mut c = unsafe { _mm256_loadu_si256(counters.as_ptr().cast()) };
+    let mut reject = [0; K];
+    for (zk, rk) in z.iter_mut().zip(&mut reject) {
+        c = _mm256_add_epi64(c, k(GAMMA));
+        let mut b = _mm256_xor_si256(c, _mm256_srli_epi64::<30>(c));
+        b = mul(b, MIX1);
+        b = _mm256_xor_si256(b, _mm256_srli_epi64::<27>(b));
+        b = mul(b, MIX2);
+        b = _mm256_xor_si256(b, _mm256_srli_epi64::<31>(b));
+        let i = _mm256_and_si256(b, k(0xff));
+        // SAFETY: i ≤ 255, so i and i + 1 index the 257-entry table (x_{i+1} read from the
+        // table shifted by one).
+        let lo = unsafe { _mm256_i64gather_pd::<8>(tab.as_ptr(), i) };
+        let hi = unsafe { _mm256_i64gather_pd::<8>(tab.as_ptr().add(1), i) };
+        let u = _mm256_sub_pd(
+            _mm256_castsi256_pd(_mm256_or_si256(_mm256_srli_epi64::<12>(b), k(1024 << 52))),
+            _mm256_set1_pd(3.0),
+        );
+        let x = _mm256_mul_pd(u, lo);
+        // SAFETY: 4 f64 out.
+        unsafe { _mm256_storeu_pd(zk.as_mut_ptr(), x) };
+        let abs = _mm256_andnot_pd(_mm256_set1_pd(-0.0), x);
+        *rk = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(abs, hi)) as u32;
+    }
+    // SAFETY: 4 u64 out.
     unsafe { _mm256_storeu_si256(counters.as_mut_ptr().cast(), c) };
-    let mut b = _mm256_xor_si256(c, _mm256_srli_epi64::<30>(c));
-    b = mul(b, MIX1);
-    b = _mm256_xor_si256(b, _mm256_srli_epi64::<27>(b));
-    b = mul(b, MIX2);
-    b = _mm256_xor_si256(b, _mm256_srli_epi64::<31>(b));
-    let i = _mm256_and_si256(b, k(0xff));
-    // SAFETY: i ≤ 255, so i and i + 1 index the 257-entry table.
-    let lo = unsafe { _mm256_i64gather_pd::<8>(tab.as_ptr(), i) };
-    let hi = unsafe { _mm256_i64gather_pd::<8>(tab.as_ptr(), _mm256_add_epi64(i, k(1))) };
-    let u = _mm256_sub_pd(
-        _mm256_castsi256_pd(_mm256_or_si256(_mm256_srli_epi64::<12>(b), k(1024 << 52))),
-        _mm256_set1_pd(3.0),
-    );
-    let x = _mm256_mul_pd(u, lo);
-    unsafe { _mm256_storeu_pd(z.as_mut_ptr(), x) };
-    let abs = _mm256_andnot_pd(_mm256_set1_pd(-0.0), x);
-    _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(abs, hi)) as u32
+    reject
 }
 
 #[cfg(target_arch = "x86_64")]
