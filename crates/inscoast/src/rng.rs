@@ -186,7 +186,6 @@ fn standard_normals3_on<const N: usize>(
     source: Source,
     counters: &mut [u64; N],
 ) -> [[f64; N]; 3] {
-    let start = *counters;
     let mut z = [[0.0; N]; 3];
     let Some(reject) = crate::simd::ziggurat_first_k::<N, 3>(path, counters, x_tab, &mut z) else {
         return std::array::from_fn(|_| standard_normals_on(path, x_tab, source, counters));
@@ -198,7 +197,9 @@ fn standard_normals3_on<const N: usize>(
                 continue;
             }
             let k = (0..3).find(|&k| reject[k] >> l & 1 != 0).unwrap_or(0);
-            let mut r = SplitMix64::from_key(start[l].wrapping_add(GAMMA.wrapping_mul(k as u64)));
+            // The kernel advanced every counter by 3γ; draw k started k·γ after the start.
+            let key = counters[l].wrapping_sub(GAMMA.wrapping_mul(3 - k as u64));
+            let mut r = SplitMix64::from_key(key);
             for zk in &mut z[k..] {
                 zk[l] = r.sample(StandardNormal);
             }

@@ -276,23 +276,19 @@ pub fn ziggurat_first_k<const N: usize, const K: usize>(
     {
         if N == 8 && path.0 == SimdPath::Avx512 {
             let c: &mut [u64; 8] = counters.as_mut_slice().try_into().ok()?;
-            let mut z8 = [[0.0; 8]; K];
-            // SAFETY: a `VerifiedPath` of Avx512 exists only where the CPU has it.
-            let r = unsafe { first_attempt_x8::<K>(c, tab, &mut z8) };
-            for (zk, z8k) in z.iter_mut().zip(&z8) {
-                zk.copy_from_slice(z8k);
-            }
-            return Some(r);
+            // SAFETY: N == 8, so `[[f64; N]; K]` is `[[f64; 8]; K]`; a `VerifiedPath` of
+            // Avx512 exists only where the CPU has it.
+            return Some(unsafe {
+                first_attempt_x8::<K>(c, tab, &mut *(z as *mut [[f64; N]; K]).cast())
+            });
         }
         if N == 4 && path.0 == SimdPath::Avx2 {
             let c: &mut [u64; 4] = counters.as_mut_slice().try_into().ok()?;
-            let mut z4 = [[0.0; 4]; K];
-            // SAFETY: a `VerifiedPath` of Avx2 exists only where the CPU has it.
-            let r = unsafe { first_attempt_x4::<K>(c, tab, &mut z4) };
-            for (zk, z4k) in z.iter_mut().zip(&z4) {
-                zk.copy_from_slice(z4k);
-            }
-            return Some(r);
+            // SAFETY: N == 4, so `[[f64; N]; K]` is `[[f64; 4]; K]`; a `VerifiedPath` of
+            // Avx2 exists only where the CPU has it.
+            return Some(unsafe {
+                first_attempt_x4::<K>(c, tab, &mut *(z as *mut [[f64; N]; K]).cast())
+            });
         }
     }
     let _ = (path, counters, tab, z);
