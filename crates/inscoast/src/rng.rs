@@ -191,22 +191,26 @@ fn standard_normals3_on<const N: usize>(
         return std::array::from_fn(|_| standard_normals_on(path, x_tab, source, counters));
     };
     let any = reject[0] | reject[1] | reject[2];
-    if any != 0 {
-        for l in 0..N {
-            if any >> l & 1 == 0 {
-                continue;
-            }
-            let k = (0..3).find(|&k| reject[k] >> l & 1 != 0).unwrap_or(0);
-            // The kernel advanced every counter by 3γ; draw k started k·γ after the start.
-            let key = counters[l].wrapping_sub(GAMMA.wrapping_mul(3 - k as u64));
-            let mut r = SplitMix64::from_key(key);
-            for zk in &mut z[k..] {
-                zk[l] = r.sample(StandardNormal);
-            }
-            counters[l] = r.x;
-        }
+    if any == 0 {
+        return z;
     }
-    z
+    // The redraws index lanes at run time: done on a copy, so that the common return above
+    // can keep the candidates in registers.
+    let mut fixed = z;
+    for l in 0..N {
+        if any >> l & 1 == 0 {
+            continue;
+        }
+        let k = (0..3).find(|&k| reject[k] >> l & 1 != 0).unwrap_or(0);
+        // The kernel advanced every counter by 3γ; draw k started k·γ after the start.
+        let key = counters[l].wrapping_sub(GAMMA.wrapping_mul(3 - k as u64));
+        let mut r = SplitMix64::from_key(key);
+        for zk in &mut fixed[k..] {
+            zk[l] = r.sample(StandardNormal);
+        }
+        counters[l] = r.x;
+    }
+    fixed
 }
 
 /// A change of measure at the seam where standard normals are made (see the module header).
