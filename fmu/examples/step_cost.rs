@@ -7,10 +7,12 @@
 //!     target/release/examples/step_cost MODE TRUTH SAMPLES
 //! ```
 //!
-//! MODE `lone`: `Run::step` SAMPLES times; `fmu`: an instance stepped in 0.01 s
-//! communication steps at imu_rate_hz = 100, reading the INS error outputs and σ after each
-//! step; `fmu-shared`: the same after another instance of the same configuration has run
-//! (its companion steps come from the process-wide memo, as in a campaign of instances).
+//! MODE `lone`: `Run::step` SAMPLES times; `fmu-step`: an instance stepped in 0.01 s
+//! communication steps at imu_rate_hz = 100, reading nothing (fmi2DoStep alone); `fmu`: the
+//! same, reading the INS error outputs and σ after each step; `fmu-all`: reading every
+//! output (Real and Boolean, the deferred ones included) after each step; `fmu-shared`: as
+//! `fmu`, after another instance of the same configuration has run (its companion steps
+//! come from the process-wide memo, as in a campaign of instances).
 //! TRUTH: `stationary`, `turn` or `inputs` (truth from inputs, a level body at rest).
 //! Only the function `measured` is counted: divide callgrind's Ir by SAMPLES.
 
@@ -20,6 +22,7 @@ use std::sync::Arc;
 use inscoast::{ModelConfig, Parameters, Run};
 use inscoast_fmu::instance::FMI2_CO_SIMULATION;
 use inscoast_fmu::{Instance, Logger, Status};
+use model_description::{Causality, Kind, VARIABLES};
 
 struct Quiet;
 
@@ -97,12 +100,34 @@ fn read_set() -> Vec<u32> {
     .collect()
 }
 
-fn step_fmu(inst: &mut Instance, vrs: &[u32], out: &mut [f64], steps: u64) {
+/// Every output of `kind`, in table order.
+fn all_outputs(kind: Kind) -> Vec<u32> {
+    VARIABLES
+        .iter()
+        .filter(|v| v.causality == Causality::Output && v.kind == kind)
+        .map(|v| v.value_reference)
+        .collect()
+}
+
+/// What is read after each step: Real value references and Boolean ones.
+struct Reads {
+    real: Vec<u32>,
+    boolean: Vec<u32>,
+}
+
+fn step_fmu(inst: &mut Instance, reads: &Reads, steps: u64) {
+    let mut real = vec![0.0; reads.real.len()];
+    let mut boolean = vec![0; reads.boolean.len()];
     for k in 0..steps {
         let t = k as f64 * 0.01;
         assert_eq!(inst.do_step(t, 0.01), Status::Ok);
-        assert_eq!(inst.get_real(vrs, out), Status::Ok);
-        black_box(&*out);
+        if !reads.real.is_empty() {
+            assert_eq!(inst.get_real(&reads.real, &mut real), Status::Ok);
+        }
+        if !reads.boolean.is_empty() {
+            assert_eq!(inst.get_boolean(&reads.boolean, &mut boolean), Status::Ok);
+        }
+        black_box((&real, &boolean));
     }
 }
 
@@ -115,34 +140,48 @@ fn measured_lone(run: &mut Run, samples: u64) {
 }
 
 #[inline(never)]
-fn measured_fmu(inst: &mut Instance, vrs: &[u32], out: &mut [f64], samples: u64) {
-    step_fmu(inst, vrs, out, samples);
+fn measured_fmu(inst: &mut Instance, reads: &Reads, samples: u64) {
+    step_fmu(inst, reads, samples);
 }
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let [_, mode, truth, samples] = args.as_slice() else {
-        eprintln!("usage: step_cost lone|fmu|fmu-shared stationary|turn|inputs SAMPLES");
+        eprintln!(
+            "usage: step_cost lone|fmu-step|fmu|fmu-all|fmu-shared stationary|turn|inputs SAMPLES"
+        );
         std::process::exit(2);
     };
     let samples: u64 = samples.parse().expect("SAMPLES: a whole number");
     let p = params(truth);
-    let vrs = read_set();
-    let mut out = vec![0.0; vrs.len()];
+    let reads = match mode.as_str() {
+        "fmu-step" => Reads {
+            real: Vec::new(),
+            boolean: Vec::new(),
+        },
+        "fmu-all" => Reads {
+            real: all_outputs(Kind::Real),
+            boolean: all_outputs(Kind::Boolean),
+        },
+        _ => Reads {
+            real: read_set(),
+            boolean: Vec::new(),
+        },
+    };
     match mode.as_str() {
         "lone" => {
             let cfg = Arc::new(ModelConfig::new(&p).expect("valid"));
             let mut run = Run::new(cfg, 0);
             measured_lone(&mut run, samples);
         }
-        "fmu" | "fmu-shared" => {
+        "fmu-step" | "fmu" | "fmu-all" | "fmu-shared" => {
             if mode == "fmu-shared" {
                 let mut first = ready(&p);
-                step_fmu(&mut first, &vrs, &mut out, samples);
+                step_fmu(&mut first, &reads, samples);
             }
             let mut inst = ready(&Parameters { seed: 7, ..p });
-            measured_fmu(&mut inst, &vrs, &mut out, samples);
+            measured_fmu(&mut inst, &reads, samples);
         }
-        other => panic!("mode {other:?}: lone, fmu or fmu-shared"),
+        other => panic!("mode {other:?}: lone, fmu-step, fmu, fmu-all or fmu-shared"),
     }
 }

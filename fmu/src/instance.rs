@@ -106,8 +106,9 @@ pub(crate) struct Core {
     pub time_s: f64,
     /// Built from `params` when first needed; dropped when a fixed parameter changes.
     pub sim: Option<Simulation>,
-    /// The outputs of `sim` now, in table order; `None` after anything that changes them.
-    /// The deferred slots ([`deferred_slot`]) are valid only when `deferred_ready`.
+    /// The outputs of `sim` now, in table order, derived and checked on the first read;
+    /// `None` after anything that changes them (every step). The deferred slots
+    /// ([`deferred_slot`]) are valid only when `deferred_ready`.
     pub outputs: Option<[Value; OUTPUT_COUNT]>,
     /// Whether the deferred outputs in `outputs` have been evaluated.
     pub deferred_ready: bool,
@@ -225,10 +226,11 @@ fn boolean(x: i32) -> Result<Value, String> {
     }
 }
 
-/// After every step (for the deferred outputs: when they are evaluated): a non-finite
-/// output, or a probability outside [0, 1], ends the call with fmi2Error (the instance goes
-/// to Error, as the standard prescribes) and a message naming the output and the parameter
-/// most likely to blame, never a NaN with fmi2OK.
+/// When the outputs are derived (on the first read after a step; the deferred ones on the
+/// first read of one of them): a non-finite output, or a probability outside [0, 1], ends
+/// the reading call with fmi2Error (the instance goes to Error, as the standard prescribes)
+/// and a message naming the output and the parameter most likely to blame, never a NaN
+/// with fmi2OK. The outputs stay underived, so every later read is refused the same way.
 fn check_outputs(o: &[Value; OUTPUT_COUNT], deferred: bool, p: &Parameters) -> Outcome {
     let bad = output_rows()
         .iter()
@@ -494,6 +496,7 @@ impl Instance {
                 return Err("no outputs: the error came before the model was built".into());
             }
             let o = self.sim()?.immediate_outputs().values();
+            check_outputs(&o, false, &self.core.params)?;
             self.core.outputs = Some(o);
             self.core.deferred_ready = false;
         }
@@ -615,9 +618,9 @@ impl Instance {
             sim.set_inputs(&core.inputs);
             sim.advance_to(end - start).map_err(|e| e.to_string())?;
             core.time_s = end;
-            let outputs = sim.immediate_outputs().values();
-            check_outputs(&outputs, false, &core.params)?;
-            core.outputs = Some(outputs);
+            // Derived and checked on the first read, so a step nobody reads costs no more
+            // than the model's samples.
+            core.outputs = None;
             core.deferred_ready = false;
             Ok(())
         }))
@@ -1094,6 +1097,36 @@ mod tests {
         let mut x = [0.0];
         i.get_real(&[vr("latitude_deg")], &mut x);
         assert_eq!(x[0], Parameters::default().latitude_deg);
+    }
+
+    #[test]
+    fn a_non_finite_output_is_refused_when_read_and_on_every_later_read() {
+        let (mut i, log) = new();
+        i.setup_experiment(0.0, None);
+        i.enter_initialization_mode();
+        i.exit_initialization_mode();
+        // An INS velocity beyond f64: the next step's position error is infinite.
+        let sim = i.core.sim.as_mut().unwrap();
+        let mut saved = sim.save();
+        saved.run.ins.vel_ned_mps.x = f64::INFINITY;
+        sim.restore(&saved).unwrap();
+        i.core.outputs = None;
+        // The step itself derives nothing, so it completes; the read checks.
+        assert_eq!(i.do_step(0.0, 0.01), Status::Ok);
+        let mut x = [0.0];
+        assert_eq!(i.get_real(&[vr("pos_err_h_m")], &mut x), Status::Error);
+        let msg = last(&log);
+        assert!(msg.starts_with("fmi2GetReal: output "), "{msg}");
+        assert!(msg.contains("rejected: must be finite"), "{msg}");
+        assert!(msg.contains("shorten the coast"), "{msg}");
+        assert_eq!(i.state(), State::Error);
+        // Reading stays allowed in Error, and stays refused: never a NaN with fmi2OK.
+        assert_eq!(i.get_real(&[vr("sigma_h_m")], &mut x), Status::Error);
+        let mut b = [0];
+        assert_eq!(i.get_boolean(&[vr("hal_exceeded")], &mut b), Status::Error);
+        assert_eq!(i.do_step(0.01, 0.01), Status::Error, "no step in Error");
+        // A parameter is not an output: it reads as ever.
+        assert_eq!(i.get_real(&[vr("latitude_deg")], &mut x), Status::Ok);
     }
 
     #[test]

@@ -1,9 +1,10 @@
 //! Property test over the whole accepted parameter box: every parameter drawn from its
 //! declared range (the bounds themselves, the start value, or anywhere between), run
 //! through the FMU's step path, the library's `Simulation` and the CLI's campaign path.
-//! The property: no panic; every step the FMU answers fmi2OK has finite outputs and a
-//! probability in [0, 1]; a step that cannot be represented is refused with fmi2Error and a
-//! message naming an output and a rule; a campaign either has finite statistics or is
+//! The property: no panic; every read the FMU answers fmi2OK has finite outputs and a
+//! probability in [0, 1]; a step that cannot be represented is refused with fmi2Error (by
+//! fmi2DoStep, or by the first fmi2GetReal after it, where the outputs are derived) and a
+//! message naming the variable and a rule; a campaign either has finite statistics or is
 //! refused with a message. Coasts are a few thousand IMU samples, and one case in eight is
 //! a slow IMU coasting up to the companion's 24 h horizon.
 //!
@@ -164,7 +165,19 @@ fn check_case(values: &[Value], input_values: &[Value], long: bool) -> Result<()
                 break;
             }
             let mut out = vec![0.0; real_outputs.len()];
-            prop_assert_eq!(inst.get_real(&real_outputs, &mut out), Status::Ok);
+            // The outputs are derived and checked on the first read after a step.
+            let read = inst.get_real(&real_outputs, &mut out);
+            if read != Status::Ok {
+                prop_assert_eq!(read, Status::Error);
+                let msg = log.0.lock().unwrap().last().cloned().unwrap_or_default();
+                prop_assert!(
+                    msg.starts_with("fmi2GetReal: output ") && msg.contains("rejected"),
+                    "unclear refusal: {}",
+                    msg
+                );
+                fmu_failed_at = Some(k);
+                break;
+            }
             prop_assert!(
                 out.iter().all(|x| x.is_finite()),
                 "non-finite output with fmi2OK: {:?}",

@@ -21,6 +21,7 @@
 
 use crate::config::{ConfigError, ModelConfig, Trajectory};
 use crate::covariance::{Companion, HORIZON_S, TruthPoint};
+use crate::earth::{meridian_radius_m, transverse_radius_m};
 use crate::integrity::protection;
 use crate::mechanization::ImuSample;
 use crate::run::{NavErrors, Run, RunState};
@@ -99,8 +100,6 @@ pub struct Simulation {
     grid_start_samples: u64,
     grid_mid: [Option<TruthPoint>; 2],
     deferred: OnceLock<Deferred>,
-    /// `run.errors()` now, kept from the last sample so that outputs need not recompute it.
-    errors: NavErrors,
 }
 
 /// IMU samples per companion interval for `cfg`: the whole number of samples nearest
@@ -138,12 +137,10 @@ impl Simulation {
             grid_start_samples: 0,
             grid_mid: [None; 2],
             deferred: OnceLock::new(),
-            errors: NavErrors::default(),
             cfg,
         };
         sim.set_inputs(&d);
-        sim.errors = sim.run.errors();
-        sim.update_latches(&sim.errors.pos_ned_m.clone());
+        sim.update_latches(&sim.position_error_m());
         Ok(sim)
     }
 
@@ -242,7 +239,6 @@ impl Simulation {
         }
         if self.gnss_available {
             self.run.reinitialise();
-            self.errors = self.run.errors();
             let now = self.run.samples_done();
             let h_s = (now - self.grid_start_samples) as f64 * self.cfg.dt_s;
             let here = self.truth_point();
@@ -257,14 +253,9 @@ impl Simulation {
         let k = self.grid_samples;
         while self.run.samples_done() < target {
             self.run.step();
-            // The full errors (Euler angles included) only where the outputs read them.
-            let pos = if self.run.samples_done() == target {
-                self.errors = self.run.errors();
-                self.errors.pos_ned_m
-            } else {
-                NavErrors::position_between(self.run.ins(), self.run.truth().state())
-            };
-            self.update_latches(&pos);
+            // Only the alert checks: the errors (Euler angles included) are derived when
+            // the outputs are read.
+            self.latch_sample();
             let n = self.run.samples_done() - self.grid_start_samples;
             // The interval's middle: one sample for even k, the two around it for odd k.
             if n == k / 2 || n == k.div_ceil(2) || n == k {
@@ -288,6 +279,11 @@ impl Simulation {
             }
         }
         Ok(())
+    }
+
+    /// The INS position error now (N, E, D, m), as [`NavErrors::pos_ned_m`].
+    fn position_error_m(&self) -> Vector3<f64> {
+        NavErrors::position_between(self.run.ins(), self.run.truth().state())
     }
 
     fn truth_point(&self) -> TruthPoint {
@@ -314,6 +310,37 @@ impl Simulation {
                 state.q_nb.transform_vector(&sample.f_b_mps2)
             }
         }
+    }
+
+    /// Latches the alert flags for this sample, as [`Simulation::update_latches`] with the
+    /// exact position error would, bit for bit, but cheaper: a flag already latched needs no
+    /// check, and the horizontal error is first formed from the truth's cached latitude
+    /// sine and cosine with a plain square root (a few ulps from the exact one); only when
+    /// that lies within a relative 1e-9 of the limit, or where squaring could underflow or
+    /// overflow, is the exact error computed. The vertical error needs no trigonometry.
+    fn latch_sample(&mut self) {
+        if self.hal_exceeded && self.val_exceeded {
+            return;
+        }
+        let ins = self.run.ins();
+        let truth = self.run.truth().state();
+        self.val_exceeded |= (-(ins.height_m - truth.height_m)).abs() > self.val_m;
+        if self.hal_exceeded {
+            return;
+        }
+        let t = truth.lat_trig();
+        let h = truth.height_m;
+        let n = (ins.lat_rad - truth.lat_rad) * (meridian_radius_m(t.sin) + h);
+        let e = (ins.lon_rad - truth.lon_rad) * (transverse_radius_m(t.sin) + h) * t.cos;
+        let approx = (n * n + e * e).sqrt();
+        self.hal_exceeded = if (1e-150..1e150).contains(&approx)
+            && (approx - self.hal_m).abs() > 1e-9 * self.hal_m
+        {
+            approx > self.hal_m
+        } else {
+            let pos = self.position_error_m();
+            pos.x.hypot(pos.y) > self.hal_m
+        };
     }
 
     /// Latches the alert flags for the position error `pos` (N, E, D, m) of this sample.
@@ -363,10 +390,10 @@ impl Simulation {
     }
 
     /// The table's outputs now except the [`DeferredOutputs`], which are NaN here: what an
-    /// FMU computes after every step, taking the others from
+    /// FMU computes on the first read after a step, taking the others from
     /// [`Simulation::deferred_outputs`] only when they are read.
     pub fn immediate_outputs(&self) -> Outputs {
-        let e = &self.errors;
+        let e = self.run.errors();
         let ins = self.run.ins();
         Outputs {
             pos_err_n_m: e.pos_ned_m.x,
@@ -467,7 +494,6 @@ impl Simulation {
         self.grid_start_samples = g;
         self.grid_mid = s.grid_mid;
         self.deferred = OnceLock::new();
-        self.errors = self.run.errors();
         Some(())
     }
 }
@@ -499,6 +525,51 @@ mod tests {
             }
         }
         worst
+    }
+
+    /// The latched flags against the exact rule on `run.errors()`, sample by sample.
+    fn latches_against_exact(p: &Parameters) -> (bool, bool) {
+        let mut sim = Simulation::new(p).unwrap();
+        let dt = sim.config().dt_s;
+        let (mut hal, mut val) = (false, false);
+        for n in 1..=2000u64 {
+            sim.advance_to(n as f64 * dt).unwrap();
+            let e = sim.run().errors();
+            hal |= e.horizontal_m() > p.hal_m;
+            val |= e.pos_ned_m.z.abs() > p.val_m;
+            assert_eq!(
+                (sim.hal_exceeded, sim.val_exceeded),
+                (hal, val),
+                "sample {n}"
+            );
+        }
+        (hal, val)
+    }
+
+    #[test]
+    fn the_cheap_alert_checks_latch_exactly_as_the_exact_errors_do() {
+        for traj in [0, 1] {
+            let base = Parameters {
+                truth_trajectory: traj,
+                ..Default::default()
+            };
+            // A limit the error crosses, and one equal to the exact error at one sample
+            // (the cheap check cannot decide there and falls back).
+            let mut sim = Simulation::new(&base).unwrap();
+            sim.advance_to(1000.0 * sim.config().dt_s).unwrap();
+            let at = sim.run().errors();
+            let half = latches_against_exact(&Parameters {
+                hal_m: at.horizontal_m() * 0.5,
+                val_m: at.pos_ned_m.z.abs() * 0.5,
+                ..base.clone()
+            });
+            assert_eq!(half, (true, true), "the error crosses half its value");
+            latches_against_exact(&Parameters {
+                hal_m: at.horizontal_m(),
+                val_m: at.pos_ned_m.z.abs(),
+                ..base.clone()
+            });
+        }
     }
 
     #[test]
