@@ -10,9 +10,10 @@
 //! MODE `lone`: `Run::step` SAMPLES times; `fmu-step`: an instance stepped in 0.01 s
 //! communication steps at imu_rate_hz = 100, reading nothing (fmi2DoStep alone); `fmu`: the
 //! same, reading the INS error outputs and σ after each step; `fmu-all`: reading every
-//! output (Real and Boolean, the deferred ones included) after each step; `fmu-shared`: as
-//! `fmu`, after another instance of the same configuration has run (its companion steps
-//! come from the process-wide memo, as in a campaign of instances).
+//! output (Real and Boolean, the deferred ones included) after each step; `fmu-shared` and
+//! `fmu-step-shared`: as `fmu` and `fmu-step`, after another instance of the same
+//! configuration has run (its companion steps come from the process-wide memo, as in a
+//! campaign of instances).
 //! TRUTH: `stationary`, `turn` or `inputs` (truth from inputs, a level body at rest).
 //! Only the function `measured` is counted: divide callgrind's Ir by SAMPLES.
 
@@ -148,14 +149,14 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let [_, mode, truth, samples] = args.as_slice() else {
         eprintln!(
-            "usage: step_cost lone|fmu-step|fmu|fmu-all|fmu-shared stationary|turn|inputs SAMPLES"
+            "usage: step_cost lone|fmu-step|fmu|fmu-all|fmu-shared|fmu-step-shared stationary|turn|inputs SAMPLES"
         );
         std::process::exit(2);
     };
     let samples: u64 = samples.parse().expect("SAMPLES: a whole number");
     let p = params(truth);
     let reads = match mode.as_str() {
-        "fmu-step" => Reads {
+        "fmu-step" | "fmu-step-shared" => Reads {
             real: Vec::new(),
             boolean: Vec::new(),
         },
@@ -174,14 +175,16 @@ fn main() {
             let mut run = Run::new(cfg, 0);
             measured_lone(&mut run, samples);
         }
-        "fmu-step" | "fmu" | "fmu-all" | "fmu-shared" => {
-            if mode == "fmu-shared" {
+        "fmu-step" | "fmu" | "fmu-all" | "fmu-shared" | "fmu-step-shared" => {
+            if mode.ends_with("-shared") {
                 let mut first = ready(&p);
                 step_fmu(&mut first, &reads, samples);
             }
             let mut inst = ready(&Parameters { seed: 7, ..p });
             measured_fmu(&mut inst, &reads, samples);
         }
-        other => panic!("mode {other:?}: lone, fmu-step, fmu, fmu-all or fmu-shared"),
+        other => {
+            panic!("mode {other:?}: lone, fmu-step, fmu, fmu-all, fmu-shared or fmu-step-shared")
+        }
     }
 }
