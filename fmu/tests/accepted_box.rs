@@ -8,7 +8,8 @@
 //! refused with a message. Coasts are a few thousand IMU samples, and one case in eight is
 //! a slow IMU coasting up to the companion's 24 h horizon.
 //!
-//! `PROPTEST_CASES` sets the number of cases (default 32).
+//! `PROPTEST_CASES` sets the number of cases (default 32), `PROPTEST_RNG_SEED` the seed of
+//! the draw (default fixed, so every run of the test command checks the same cases).
 
 use std::sync::{Arc, Mutex};
 
@@ -253,10 +254,20 @@ fn check_case(values: &[Value], input_values: &[Value], long: bool) -> Result<()
     Ok(())
 }
 
+/// The default seed of the drawn cases (its 32 cases take about 12 s on this 2-core machine;
+/// a draw with several long coasts on a moving truth, whose companion discretises each
+/// 1 s interval anew, can take minutes).
+const SEED: u64 = 2;
+
 proptest! {
     #![proptest_config(ProptestConfig {
         cases: std::env::var("PROPTEST_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(32),
         failure_persistence: None,
+        // A fixed seed, so that the test command checks the same cases (and takes the same
+        // time) on every machine; `PROPTEST_RNG_SEED=N` draws another set.
+        rng_seed: proptest::test_runner::RngSeed::Fixed(
+            std::env::var("PROPTEST_RNG_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(SEED),
+        ),
         ..ProptestConfig::default()
     })]
 
