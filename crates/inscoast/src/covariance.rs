@@ -917,8 +917,11 @@ impl Companion {
 /// Independent sources add: the moments of a sum of sources are the sums of the moments.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct NavMoments {
+    /// Time (s) since the start of the coast.
     pub time_s: f64,
+    /// Mean of [δr (m), δv (m/s), ε (rad)] (deterministic biases).
     pub mean: SVector<f64, 9>,
+    /// Covariance of the same nine errors, in their squared units.
     pub cov: SMatrix<f64, 9, 9>,
 }
 
@@ -1025,6 +1028,7 @@ impl std::ops::Add for NavMoments {
 /// The companion's prediction at requested times, per active source and in total.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Prediction {
+    /// Requested times (s), ascending.
     pub times_s: Vec<f64>,
     /// The active sources, in [`Source::ALL`] order.
     pub sources: Vec<Source>,

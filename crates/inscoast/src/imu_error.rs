@@ -22,8 +22,11 @@ pub struct TriadErrors {
     pub constant: Vector3<f64>,
     /// Scale factor and misalignment, I + S + M − I.
     pub matrix: Matrix3<f64>,
+    /// Whether `matrix` is non-zero, so that the common case skips the 3×3 product.
     pub has_matrix: bool,
+    /// First-order Gauss–Markov bias, in the triad's unit (rad/s gyro, m/s² accel).
     pub gauss_markov: Vector3<f64>,
+    /// Random-walk bias (rate or acceleration random walk integrated), in the triad's unit.
     pub random_walk: Vector3<f64>,
 }
 
@@ -175,7 +178,9 @@ fn corrupt_triad<T: Lane>(
 /// The error state of the whole IMU for one run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ImuErrors {
+    /// Gyro triad errors (rad/s).
     pub gyro: TriadErrors,
+    /// Accelerometer triad errors (m/s²).
     pub accel: TriadErrors,
     gyro_active: Active,
     accel_active: Active,

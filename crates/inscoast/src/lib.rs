@@ -49,29 +49,21 @@
 #![deny(missing_docs)]
 
 mod attitude;
-#[allow(missing_docs)]
 pub mod campaign;
 mod config;
-#[allow(missing_docs)]
 pub mod covariance;
 pub mod earth;
-#[allow(missing_docs)]
 mod imu_error;
 pub mod imu_spec;
 mod init_error;
-#[allow(missing_docs)]
 pub mod integrity;
-#[allow(missing_docs)]
 pub mod mechanization;
 #[cfg(feature = "mutations")]
 pub mod mutation;
-#[allow(missing_docs)]
 pub mod rng;
-#[allow(missing_docs)]
 mod run;
-#[allow(missing_docs)]
 pub mod sim;
-#[allow(unsafe_code, missing_docs)]
+#[allow(unsafe_code)]
 pub mod simd;
 mod source;
 pub mod stats;

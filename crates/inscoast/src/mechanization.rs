@@ -18,9 +18,13 @@ use serde::{Deserialize, Serialize};
 /// A navigation state: geodetic position, NED velocity and body→NED attitude.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct NavState {
+    /// Geodetic latitude (rad).
     pub lat_rad: f64,
+    /// Longitude (rad).
     pub lon_rad: f64,
+    /// Height above the ellipsoid (m).
     pub height_m: f64,
+    /// Velocity in north, east, down (m/s).
     pub vel_ned_mps: Vector3<f64>,
     /// Body→NED attitude.
     pub q_nb: UnitQuaternion<f64>,
@@ -34,8 +38,11 @@ pub struct NavState {
 /// Cached sine and cosine of a latitude.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct LatTrig {
+    /// The latitude (rad) `sin` and `cos` belong to; a mismatch marks the cache stale.
     pub lat_rad: f64,
+    /// sin(`lat_rad`).
     pub sin: f64,
+    /// cos(`lat_rad`).
     pub cos: f64,
     /// 1 / (R_N + h) (1/m) of the last step's mid-point: predicts the next half step,
     /// where a relative change of 1e-9 between steps does not matter.
@@ -127,13 +134,21 @@ fn add_angle<T: Lane>(s: T, c: T, d: T) -> (T, T) {
 /// latitude's sine and cosine and the half-step radius carried along.
 #[derive(Debug, Clone, Copy)]
 pub struct NavLanes<T> {
+    /// Geodetic latitude (rad) per lane.
     pub lat_rad: T,
+    /// Longitude (rad) per lane.
     pub lon_rad: T,
+    /// Height above the ellipsoid (m) per lane.
     pub height_m: T,
+    /// Velocity in north, east, down (m/s) per lane.
     pub vel_ned_mps: Vector3<T>,
+    /// Body→NED attitude per lane.
     pub q_nb: UnitQuaternion<T>,
+    /// sin of `lat_rad`, carried along.
     pub sin_lat: T,
+    /// cos of `lat_rad`, carried along.
     pub cos_lat: T,
+    /// 1 / (R_N + h) (1/m) of the last mid-point, predicting the next half step.
     pub inv_rn_h: T,
 }
 

@@ -213,6 +213,8 @@ pub struct Streams {
 }
 
 impl Streams {
+    /// The streams of run `run_index` under campaign `seed`: each source's stream is a pure
+    /// function of both, so runs are reproducible in any order and on any thread.
     pub fn new(seed: u64, run_index: u64) -> Self {
         let rngs = Source::ALL
             .iter()
@@ -274,6 +276,7 @@ impl Streams {
 /// Three successive standard normal draws per lane from a source's streams, as a vector of
 /// lanes: how the per-sample code, written once for one run and for N, asks for noise.
 pub trait Normals3<T> {
+    /// The next three standard normal draws of `source`'s stream, one per lane.
     fn normals3(&mut self, source: Source) -> Vector3<T>;
 }
 

@@ -56,10 +56,15 @@ impl NavErrors {
 /// A run's complete dynamic state, for saving and restoring (FMU state, checkpoints).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunState {
+    /// The true trajectory's state.
     pub truth: Truth,
+    /// The free-inertial navigation state.
     pub ins: NavState,
+    /// The IMU error state.
     pub imu: ImuErrors,
+    /// The random streams, at their current counters.
     pub streams: Streams,
+    /// IMU samples integrated so far.
     pub samples_done: u64,
 }
 
@@ -119,6 +124,7 @@ impl Run {
         run
     }
 
+    /// The configuration the run was built from.
     pub fn config(&self) -> &ModelConfig {
         &self.cfg
     }
@@ -150,18 +156,22 @@ impl Run {
         self.samples_done as f64 * self.cfg.dt_s
     }
 
+    /// Navigation errors (INS − truth) now.
     pub fn errors(&self) -> NavErrors {
         NavErrors::between(&self.ins, self.truth.state())
     }
 
+    /// The INS navigation state now.
     pub fn ins(&self) -> &NavState {
         &self.ins
     }
 
+    /// The truth now.
     pub fn truth(&self) -> &Truth {
         &self.truth
     }
 
+    /// The IMU error state now.
     pub fn imu_errors(&self) -> &ImuErrors {
         &self.imu
     }
@@ -177,6 +187,7 @@ impl Run {
         self.truth.set_external_sample(s)
     }
 
+    /// The complete dynamic state, to restore with bit-identical continuation.
     pub fn save(&self) -> RunState {
         RunState {
             truth: self.truth,
@@ -286,10 +297,12 @@ where
         }
     }
 
+    /// IMU samples integrated so far.
     pub fn samples_done(&self) -> u64 {
         self.samples_done
     }
 
+    /// Time (s) since the start, `samples_done · dt_s`.
     pub fn time_s(&self) -> f64 {
         self.samples_done as f64 * self.cfg.dt_s
     }
@@ -325,6 +338,7 @@ where
         ]
     }
 
+    /// The truth, shared by every lane.
     pub fn truth(&self) -> &Truth {
         &self.truth
     }

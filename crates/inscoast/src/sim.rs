@@ -39,14 +39,23 @@ pub const MAX_TURN_PER_INTERVAL_DEG: f64 = 3.0;
 /// The dynamic state of a [`Simulation`], complete: restoring it continues bit-identically.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SimState {
+    /// The run's state.
     pub run: RunState,
+    /// The covariance companion's state.
     pub companion: Companion,
+    /// IMU sample at which the current coast (GNSS lost) began.
     pub coast_start_samples: u64,
+    /// Whether the horizontal error has exceeded the HAL during this coast (latched).
     pub hal_exceeded: bool,
+    /// Whether the vertical error has exceeded the VAL during this coast (latched).
     pub val_exceeded: bool,
+    /// The last `gnss_available` input.
     pub gnss_available: bool,
+    /// The last truth input: specific force (m/s²) x, y, z, then angular rate (deg/s) x, y, z.
     pub truth_sample: [f64; 6],
+    /// Horizontal alert limit (m).
     pub hal_m: f64,
+    /// Vertical alert limit (m).
     pub val_m: f64,
     /// Integrity risk of the protection-level outputs.
     pub integrity_risk: f64,
@@ -118,6 +127,7 @@ fn grid_samples(cfg: &ModelConfig) -> u64 {
 }
 
 impl Simulation {
+    /// A simulation from the parameters, checked; the error names the first bad one.
     pub fn new(p: &Parameters) -> Result<Self, ConfigError> {
         let cfg = Arc::new(ModelConfig::new(p)?);
         let run = Run::new(cfg.clone(), p.run_index as u64);
@@ -147,10 +157,12 @@ impl Simulation {
         Ok(sim)
     }
 
+    /// The checked configuration.
     pub fn config(&self) -> &ModelConfig {
         &self.cfg
     }
 
+    /// The run being stepped.
     pub fn run(&self) -> &Run {
         &self.run
     }
@@ -419,6 +431,7 @@ impl Simulation {
         }
     }
 
+    /// The complete dynamic state; [`Simulation::restore`] continues bit-identically.
     pub fn save(&self) -> SimState {
         SimState {
             run: self.run.save(),

@@ -40,7 +40,9 @@ pub type Lanes<const N: usize> = AutoSimd<[f64; N]>;
 
 /// A lane type that converts to and from an array of its lanes.
 pub trait LaneArray<const N: usize>: Lane {
+    /// The lane value holding `a`, lane i from `a[i]`.
     fn from_array(a: [f64; N]) -> Self;
+    /// The lanes as an array.
     fn to_array(self) -> [f64; N];
 }
 
@@ -61,8 +63,11 @@ where
 /// An instruction-set path for batched runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum SimdPath {
+    /// SSE2, 4 lanes (two registers): the x86-64 baseline.
     Sse2,
+    /// AVX2, 4 lanes.
     Avx2,
+    /// AVX-512F/DQ/VL, 8 lanes.
     Avx512,
 }
 
@@ -79,6 +84,7 @@ impl SimdPath {
         }
     }
 
+    /// The path of that [`SimdPath::name`]; `None` for an unknown name.
     pub fn from_name(s: &str) -> Option<SimdPath> {
         SimdPath::ALL.into_iter().find(|p| p.name() == s)
     }
@@ -158,6 +164,7 @@ pub fn process_path() -> Result<SimdPath, ValueError> {
 
 /// Batched work generic over the lane count, run by [`dispatch`].
 pub trait Kernel {
+    /// What the work returns.
     type Output;
     /// The work on batches of `N` runs. Implementations mark it `#[inline(always)]` so
     /// that it is compiled into the path's target-feature function.

@@ -7,8 +7,11 @@ use super::*;
 /// Error components tracked at every output time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Component {
+    /// North error (m).
     North = 0,
+    /// East error (m).
     East = 1,
+    /// Down error (m), signed.
     Down = 2,
     /// Horizontal magnitude √(N² + E²).
     Horizontal = 3,
@@ -16,19 +19,24 @@ pub enum Component {
     Vertical = 4,
 }
 
+/// Number of [`Component`]s: the length of [`TimeStats::moments`].
 pub const N_COMPONENTS: usize = 5;
 
 /// Statistics of all runs at one output time.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TimeStats {
+    /// Output time (s) since the start of the coast.
     pub time_s: f64,
     /// Indexed by [`Component`].
     pub moments: [Moments; N_COMPONENTS],
+    /// Log-spaced histogram of the horizontal error (m), for quantiles.
     pub horizontal_hist: LogHistogram,
+    /// Log-spaced histogram of the vertical error |D| (m), for quantiles.
     pub vertical_hist: LogHistogram,
 }
 
 impl TimeStats {
+    /// Moments of one error component (m) over all runs.
     pub fn get(&self, c: Component) -> &Moments {
         &self.moments[c as usize]
     }
@@ -49,14 +57,18 @@ impl TimeStats {
 /// Which error an alert limit bounds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Axis {
+    /// The horizontal error √(N² + E²) (m), bounded by the HAL.
     Horizontal,
+    /// The vertical error |D| (m), bounded by the VAL.
     Vertical,
 }
 
 /// The first crossing of one alert limit over all runs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Crossing {
+    /// Which error the limit bounds.
     pub axis: Axis,
+    /// The alert limit (m).
     pub limit_m: f64,
     /// Earliest (IMU sample, run index) at which any run's error exceeded the limit; ties
     /// go to the lower run index. `None`: no run crossed.
@@ -103,14 +115,19 @@ pub struct Recorded {
 /// Everything a campaign yields.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CampaignStats {
+    /// Number of Monte Carlo runs; run indices `0..runs`.
     pub runs: u64,
+    /// Campaign seed; with the run index it fixes every draw of a run.
     pub seed: u64,
+    /// IMU sample period (s).
     pub dt_s: f64,
+    /// IMU samples per run; the final time is `samples · dt_s`.
     pub samples: u64,
     /// Per output time, ascending; the last is the final time.
     pub series: Vec<TimeStats>,
     /// Horizontal limits first, then vertical, each in the order given.
     pub crossings: Vec<Crossing>,
+    /// Per-run traces of the first runs, bounded by the spec.
     pub recorded: Recorded,
 }
 
@@ -120,6 +137,7 @@ impl CampaignStats {
         self.samples as f64 * self.dt_s
     }
 
+    /// Statistics at the final output time.
     pub fn final_stats(&self) -> &TimeStats {
         self.series.last().expect("at least one output time")
     }

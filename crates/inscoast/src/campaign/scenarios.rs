@@ -10,10 +10,12 @@ pub struct Scenario {
     pub name: String,
     /// Human-readable label (tables, figure legends).
     pub label: String,
+    /// The error sources switched on; the others are zero.
     pub sources: SourceSet,
 }
 
 impl Scenario {
+    /// A scenario of the given name, label and sources.
     pub fn new(name: &str, label: &str, sources: SourceSet) -> Self {
         Self {
             name: name.into(),

@@ -47,7 +47,9 @@ pub struct IsSpec {
     /// Estimate times (s), ascending, > 0, each rounded to whole IMU samples; the runs last
     /// until the last one.
     pub times_s: Vec<f64>,
+    /// Horizontal alert limits (m), each estimated at every time.
     pub horizontal_limits_m: Vec<f64>,
+    /// Vertical alert limits (m), each estimated at every time.
     pub vertical_limits_m: Vec<f64>,
 }
 
@@ -109,9 +111,13 @@ impl IsSpec {
 /// One estimated probability with its error.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Estimate {
+    /// Which error the limit bounds.
     pub axis: Axis,
+    /// The alert limit (m).
     pub limit_m: f64,
+    /// Estimate time (s) since the start of the coast.
     pub time_s: f64,
+    /// Whether the probability is of exceeding at `time_s` or at any sample by it.
     pub event: Event,
     /// Estimated probability.
     pub p: f64,
@@ -121,6 +127,7 @@ pub struct Estimate {
     pub ess: f64,
     /// Runs in which the event happened.
     pub hits: u64,
+    /// Runs that contributed.
     pub runs: u64,
 }
 
@@ -161,6 +168,7 @@ impl Sums {
 /// Everything one run set yields.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunSet {
+    /// Number of runs in the set.
     pub runs: u64,
     /// Every (limit, time, event): limits as in the spec (horizontal, then vertical), times
     /// ascending, `at` before `by`.
@@ -580,8 +588,11 @@ pub fn reduce(
 /// The coast time at an integrity risk: the longest time at which P_by(L, t) ≤ `risk`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CoastTime {
+    /// Which error the limit bounds.
     pub axis: Axis,
+    /// The alert limit (m).
     pub limit_m: f64,
+    /// The integrity risk (probability) the coast time is read at.
     pub risk: f64,
     /// Point estimate (s); `None`: the risk is not reached by the last time (the coast time
     /// is at least that long).

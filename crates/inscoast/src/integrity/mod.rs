@@ -78,10 +78,13 @@ pub fn spread(times: &[u64], max: usize) -> Vec<u64> {
 /// The importance-sampling estimate for one (axis, limit).
 #[derive(Debug, Clone)]
 pub struct LimitEstimate {
+    /// Which error the limit bounds.
     pub axis: Axis,
+    /// The alert limit (m).
     pub limit_m: f64,
     /// Crossing times the mixture targets (s).
     pub crossing_times_s: Vec<f64>,
+    /// Number of mixture components in the proposal (crossing times × directions).
     pub n_components: usize,
     /// The runs of this limit's proposal, with the estimates of this limit only.
     pub set: RunSet,

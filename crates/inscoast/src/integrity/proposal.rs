@@ -116,6 +116,7 @@ fn probe_run(cfg: &Arc<ModelConfig>, samples: u64, impulse: Option<(Source, u64,
 pub struct Linearisation {
     /// Samples covered (responses are known at samples 0..=samples).
     pub samples: u64,
+    /// IMU sample period (s).
     pub dt_s: f64,
     /// Error N, E, D (m) at each sample with every draw zero.
     pub mean: Vec<[f64; 3]>,
@@ -278,8 +279,11 @@ const MAX_BETA: f64 = 9.0;
 /// A mixture proposal for the event |error| > `limit_m` on one axis.
 #[derive(Debug)]
 pub struct Proposal {
+    /// Which error the proposal targets.
     pub axis: Axis,
+    /// The alert limit (m).
     pub limit_m: f64,
+    /// Share of runs drawn from the nominal distribution, in (0, 1], which bounds the weights.
     pub defensive: f64,
     /// Crossing times actually targeted (IMU samples).
     pub crossing_samples: Vec<u64>,

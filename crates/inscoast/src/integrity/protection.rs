@@ -70,20 +70,30 @@ pub fn check_risk(risk: f64) -> Result<(), ValueError> {
 /// K-factors to use instead of those computed from the risk.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct KOverride {
+    /// Horizontal K-factor, replacing K_H = √(−2 ln r).
     pub k_h: Option<f64>,
+    /// Vertical K-factor, replacing K_V = Φ⁻¹(1 − r/2).
     pub k_v: Option<f64>,
 }
 
 /// Protection levels at one time and risk.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ProtectionLevel {
+    /// Time (s) since the start of the coast.
     pub time_s: f64,
+    /// Integrity risk r (probability per epoch) the K-factors come from.
     pub risk: f64,
+    /// Horizontal K-factor used.
     pub k_h: f64,
+    /// Vertical K-factor used.
     pub k_v: f64,
+    /// Semi-major axis (m) of the 1σ horizontal error ellipse.
     pub d_major_m: f64,
+    /// Standard deviation (m) of the down error.
     pub sigma_d_m: f64,
+    /// Horizontal protection level (m), K_H · d_major.
     pub hpl_m: f64,
+    /// Vertical protection level (m).
     pub vpl_m: f64,
 }
 
