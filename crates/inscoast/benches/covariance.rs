@@ -57,7 +57,11 @@ fn bench(c: &mut Criterion) {
         at20.propagate(cfg.dt_s, &state, &f_n);
     }
     c.bench_function("companion_prob_horizontal_exceeds_20s", |b| {
-        b.iter(|| black_box(&at20).prob_horizontal_exceeds(black_box(15.3)))
+        b.iter(|| {
+            black_box(&at20)
+                .nav_moments()
+                .prob_horizontal_exceeds(black_box(15.3))
+        })
     });
     c.bench_function("predict_all_sources_20s", |b| {
         b.iter(|| {

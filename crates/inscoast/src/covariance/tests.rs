@@ -1,6 +1,7 @@
 //! Tests of the companion against the closed-form laws of PAPER.md ("Analytic short-term
 //! growth"), exact Gauss–Markov variances, the Schuler forms, the nonlinear model itself
-//! (deterministic errors through [`crate::run::Run`]) and its own consistency.
+//! (deterministic errors through [`crate::run::Run`]) and its own consistency. One concern,
+//! the companion's unit tests, in one file.
 //!
 //! Tolerances. Over 20 s at the study site the single-axis laws hold up to physics the
 //! laws leave out: Schuler feedback, relative size (ω_s t)²/10 ≈ 6e-5 at 20 s
@@ -442,7 +443,7 @@ fn schuler_forms_hold_for_the_horizontal_magnitude_at_the_study_site_over_one_ho
         for &t in &times {
             c.advance_invariant(t - t_prev);
             t_prev = t;
-            let h = c.horizontal_rms_m();
+            let h = c.nav_moments().horizontal_rms_m();
             let want = law(t).abs();
             let amplitude = (0..=100)
                 .map(|i| law(t * i as f64 / 100.0).abs())
@@ -462,7 +463,7 @@ fn schuler_forms_hold_for_the_horizontal_magnitude_at_the_study_site_over_one_ho
         c.advance_invariant(t - if i == 0 { 0.0 } else { times[i - 1] });
         let want = (pv.init_vel_sigma_h_mps * (w * t).sin() / w).abs();
         let amplitude = pv.init_vel_sigma_h_mps / w;
-        let h = c.horizontal_rms_m();
+        let h = c.nav_moments().horizontal_rms_m();
         assert!(
             (h - want).abs() < bound(t, amplitude),
             "velocity t {t}: {h} vs {want}"
@@ -821,13 +822,15 @@ fn non_level_attitude_maps_euler_errors_into_epsilon() {
     p.init_pitch_sigma_deg = 0.0;
     let cfg = ModelConfig::new(&p).unwrap();
     let c = Companion::new(&cfg, SourceSet::of(&[Source::InitAttitude]));
-    let s = c.attitude_sigma_rad();
+    let s = c.nav_moments().attitude_sigma_rad();
     assert!(rel(s.z, p.init_yaw_sigma_deg.to_radians()) < 1e-12 && s.x == 0.0 && s.y == 0.0);
     // A roll error at heading 40°: ε = R_z(ψ) R_y(θ) e_x dφ, split between north and east.
     p.init_roll_sigma_deg = 0.1;
     p.init_yaw_sigma_deg = 0.0;
     let cfg = ModelConfig::new(&p).unwrap();
-    let s = Companion::new(&cfg, SourceSet::of(&[Source::InitAttitude])).attitude_sigma_rad();
+    let s = Companion::new(&cfg, SourceSet::of(&[Source::InitAttitude]))
+        .nav_moments()
+        .attitude_sigma_rad();
     let r = 0.1f64.to_radians();
     let h = 40f64.to_radians();
     assert!(
@@ -863,7 +866,7 @@ fn the_nonlinear_check_rejects_plausible_derivation_mistakes() {
     run.step_n((t / cfg.dt_s).round() as u64);
     let nl = run.errors().pos_ned_m.fixed_rows::<2>(0).into_owned();
     let c = Companion::new(&cfg, SourceSet::NONE);
-    let f0 = c.dynamics(&c.s.last);
+    let f0 = c.s.model.dynamics(&c.s.last);
     let here = Local::new(cfg.lat0_rad, cfg.height0_m, &Terms::default());
     let (g, rn) = (here.gravity_ned_mps2.z, here.r_n_m + cfg.height0_m);
     let w_ie = here.earth_rate_ned_rps;
