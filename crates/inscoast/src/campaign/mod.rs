@@ -3,7 +3,9 @@
 //!
 //! - [`scenarios`]: the study's scenarios (all sources, and each study source alone);
 //! - [`memory`]: the output grid and the memory plan (run-major or time-major layout);
-//! - [`engine`]: the chunk scheduler and the fixed reduction tree;
+//! - [`api`]: the entry points (whole, streamed and partial campaigns);
+//! - `engine.rs`: the chunk scheduler and the fixed reduction tree; `tracker.rs`: what each
+//!   run observes while it is stepped (position error, crossed limits, record);
 //! - [`results`]: per-time statistics (moments per error component, log-binned histograms
 //!   for percentile bands), first crossings of alert limits, the bounded record of runs and
 //!   the partial statistics of a range of runs.
@@ -36,18 +38,22 @@ use serde::{Deserialize, Serialize};
 use std::any::Any;
 use std::sync::Arc;
 
-pub mod engine;
+pub mod api;
+mod engine;
 pub mod memory;
 pub mod results;
 pub mod scenarios;
 #[cfg(test)]
 mod tests;
+mod tracker;
 
 pub use crate::stats::LogHistogram;
-pub use engine::*;
+pub use api::*;
+use engine::*;
 pub use memory::*;
 pub use results::*;
 pub use scenarios::*;
+use tracker::*;
 
 /// Runs per chunk: the unit of parallel work and of ordered merging. A constant, so the
 /// partition of runs (and with it every floating-point sum) is the same for any thread count.

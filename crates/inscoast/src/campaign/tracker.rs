@@ -1,0 +1,137 @@
+//! What each run observes while the engine steps it: its position error against the truth
+//! (with the stationary truth's radii computed once) and which alert limits it has crossed,
+//! plus the bounded record of its errors.
+
+use super::*;
+
+/// Position error (m) N/E/D of the INS against the truth, bit-identical to
+/// [`Run::errors`]`().pos_ned_m`, with the truth's radii computed once when it is stationary.
+pub(super) struct PositionError {
+    pub(super) fixed: Option<TruthScales>,
+}
+
+#[derive(Clone, Copy)]
+pub(super) struct TruthScales {
+    pub(super) lat: f64,
+    pub(super) lon: f64,
+    pub(super) h: f64,
+    pub(super) rn_h: f64,
+    pub(super) re_h: f64,
+    pub(super) cos_lat: f64,
+}
+
+impl TruthScales {
+    #[inline]
+    pub(super) fn of(t: &NavState) -> Self {
+        let s = t.lat_rad.sin();
+        Self {
+            lat: t.lat_rad,
+            lon: t.lon_rad,
+            h: t.height_m,
+            rn_h: meridian_radius_m(s) + t.height_m,
+            re_h: transverse_radius_m(s) + t.height_m,
+            cos_lat: t.lat_rad.cos(),
+        }
+    }
+
+    /// The same expression, in the same order, as [`crate::run::NavErrors::between`].
+    #[inline]
+    pub(super) fn error_at(&self, lat_rad: f64, lon_rad: f64, height_m: f64) -> [f64; 3] {
+        [
+            (lat_rad - self.lat) * self.rn_h,
+            (lon_rad - self.lon) * self.re_h * self.cos_lat,
+            -(height_m - self.h),
+        ]
+    }
+}
+
+impl PositionError {
+    pub(super) fn new(cfg: &ModelConfig, truth: &NavState) -> Self {
+        let fixed =
+            matches!(cfg.trajectory, Trajectory::Stationary).then(|| TruthScales::of(truth));
+        Self { fixed }
+    }
+
+    #[inline]
+    pub(super) fn error(&self, truth: &NavState, ins: &NavState) -> [f64; 3] {
+        self.error_at(truth, ins.lat_rad, ins.lon_rad, ins.height_m)
+    }
+
+    #[inline]
+    pub(super) fn error_at(
+        &self,
+        truth: &NavState,
+        lat_rad: f64,
+        lon_rad: f64,
+        height_m: f64,
+    ) -> [f64; 3] {
+        match &self.fixed {
+            Some(s) => s.error_at(lat_rad, lon_rad, height_m),
+            None => TruthScales::of(truth).error_at(lat_rad, lon_rad, height_m),
+        }
+    }
+}
+
+/// Per-run tracker of which limits have been crossed (limits sorted ascending, squared).
+pub(super) struct Limits {
+    /// (limit, limit², index into the crossing list), ascending.
+    pub(super) sorted: Vec<(f64, f64, usize)>,
+    pub(super) next: usize,
+    /// l²·(1 − 10⁻¹²) of the next limit (∞ when all are crossed): the per-sample test.
+    pub(super) next_l2: f64,
+}
+
+impl Limits {
+    pub(super) fn new(limits: &[f64], offset: usize) -> Self {
+        let mut sorted: Vec<_> = limits
+            .iter()
+            .enumerate()
+            .map(|(i, &l)| (l, l * l, i + offset))
+            .collect();
+        sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut l = Self {
+            sorted,
+            next: 0,
+            next_l2: f64::INFINITY,
+        };
+        l.set_next_l2();
+        l
+    }
+
+    pub(super) fn set_next_l2(&mut self) {
+        self.next_l2 = self
+            .sorted
+            .get(self.next)
+            .map_or(f64::INFINITY, |&(_, l2, _)| l2 * (1.0 - 1e-12));
+    }
+
+    /// Records in `hits` every limit newly exceeded by a magnitude whose square is `m2` and
+    /// value `exact()` (computed only near a limit, so that "exceeds" means exactly
+    /// `magnitude > limit` as the FMU's latches test it).
+    #[inline]
+    pub(super) fn check(&mut self, m2: f64, exact: impl Fn() -> f64, mut hit: impl FnMut(usize)) {
+        if m2 < self.next_l2 {
+            return;
+        }
+        while let Some(&(l, l2, idx)) = self.sorted.get(self.next) {
+            if m2 < l2 * (1.0 - 1e-12) || exact() <= l {
+                break;
+            }
+            hit(idx);
+            self.next += 1;
+        }
+        self.set_next_l2();
+    }
+}
+
+/// What one run of a chunk tracks while it is stepped.
+pub(super) struct RunTracker {
+    pub(super) run: u64,
+    pub(super) horizontal: Limits,
+    pub(super) vertical: Limits,
+    pub(super) record: bool,
+    pub(super) rec_h: Vec<f64>,
+    pub(super) rec_d: Vec<f64>,
+    /// The run's latest N/E/D position error (m).
+    pub(super) e: [f64; 3],
+}
