@@ -1,4 +1,5 @@
-//! Datasheet terms ↔ the model's noise processes, and the IMU presets.
+//! Datasheet terms ↔ the model's noise processes, and the IMU presets. About 600 lines, a
+//! third of them the preset table: one concern, the conversion and the sheets it converts.
 //!
 //! Datasheets state IMU noise in the Allan-variance terms of IEEE Std 952-1997 (gyros) and
 //! IEEE Std 1293-2018 (accelerometers): angle / velocity random walk N (°/√h, m/s/√h), bias

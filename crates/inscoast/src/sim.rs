@@ -1,5 +1,7 @@
 //! The stepped simulation an FMI master drives: one run plus its covariance companion, the
 //! GNSS availability logic, latched alert-limit flags and the table's outputs.
+//! About 600 lines of one concern, the FMU-facing model; the physics lives in `run` and
+//! `covariance`.
 //!
 //! Stepping is on the fixed IMU grid: `advance_to(t)` performs every sample that ends at or
 //! before `t` (to within 1e-9 of a sample), so the state at a given time does not depend on

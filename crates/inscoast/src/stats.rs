@@ -3,7 +3,8 @@
 //! test with its Urzúa small-sample adjustment, χ² confidence intervals for a variance, and
 //! the small tests the verification suite builds on: least-squares line with standard errors,
 //! overlapping Allan variance, sample autocorrelation, Pearson correlation test and the exact
-//! binomial test.
+//! binomial test, and the log-binned histogram of the campaign's percentile bands. One
+//! concern (the statistics the crate computes) in one file of small, independent functions.
 //!
 //! Moments are accumulated with the pairwise update of Pébay (2008), so that chunks can be
 //! merged. A merge is exact in real arithmetic but not in floating point: callers that need

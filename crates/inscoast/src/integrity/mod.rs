@@ -6,7 +6,8 @@
 //!   closed-form design points, the mixture proposal and its exact likelihood ratio, applied
 //!   at the random streams' one seam ([`crate::rng::Tilt`]);
 //! - [`estimate`]: the streamed, thread-count-independent estimator (p̂, standard error,
-//!   effective sample size) for P_at and P_by, and the coast time at a risk;
+//!   effective sample size) for P_at and P_by;
+//! - [`coast`]: the coast time at a risk, read off a P_by series;
 //! - [`protection`]: HPL/VPL (RTCA DO-229, Appendix J) with K from the risk.
 //!
 //! Why importance sampling with a linearisation-derived mixture (and not cross-entropy or
@@ -16,14 +17,13 @@
 //! defensive share keeps weights bounded by 1/α₀, so the variance is finite whatever the
 //! nonlinearity, and where the linearisation is poor the effective sample size says so.
 
+pub mod coast;
 pub mod estimate;
 pub mod proposal;
 pub mod protection;
 
-pub use estimate::{
-    ChunkSums, CoastTime, Estimate, Event, IsSpec, RunSet, coast_time_at_risk, reduce, run_chunks,
-    run_set,
-};
+pub use coast::{CoastTime, coast_time_at_risk};
+pub use estimate::{ChunkSums, Estimate, Event, IsSpec, RunSet, reduce, run_chunks, run_set};
 pub use proposal::{Linearisation, Proposal, ProposalOptions};
 pub use protection::{
     KOverride, ProtectionLevel, VplMethod, protection_levels, protection_levels_with,

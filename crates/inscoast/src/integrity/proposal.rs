@@ -1,5 +1,7 @@
 //! The importance-sampling proposal: a Gaussian mixture of mean shifts of the run's standard
 //! normal draws, derived from the linearised model, and the exact likelihood ratio.
+//! One concern over some 600 lines: the three parts below build one proposal and share its
+//! layout of draws, so they stay in one file.
 //!
 //! # Linearisation by impulse responses of the full model
 //! The map from the standard normal draws x of a run to its position error is linearised on
