@@ -7,22 +7,22 @@ use super::*;
 /// Position error (m) N/E/D of the INS against the truth, bit-identical to
 /// [`Run::errors`]`().pos_ned_m`, with the truth's radii computed once when it is stationary.
 pub(super) struct PositionError {
-    pub(super) fixed: Option<TruthScales>,
+    fixed: Option<TruthScales>,
 }
 
 #[derive(Clone, Copy)]
 pub(super) struct TruthScales {
-    pub(super) lat: f64,
-    pub(super) lon: f64,
-    pub(super) h: f64,
-    pub(super) rn_h: f64,
-    pub(super) re_h: f64,
-    pub(super) cos_lat: f64,
+    lat: f64,
+    lon: f64,
+    h: f64,
+    rn_h: f64,
+    re_h: f64,
+    cos_lat: f64,
 }
 
 impl TruthScales {
     #[inline]
-    pub(super) fn of(t: &NavState) -> Self {
+    fn of(t: &NavState) -> Self {
         let s = t.lat_rad.sin();
         Self {
             lat: t.lat_rad,

@@ -64,23 +64,7 @@ impl Persistent {
     /// Every bit the state's future depends on (the starting state's name in the memo).
     fn bits(&self) -> Vec<u64> {
         let m = &self.model;
-        let b = m.blocks;
-        let t = m.terms;
-        let flags = [
-            b.gyro_gm,
-            b.accel_gm,
-            b.gyro_const,
-            b.accel_const,
-            b.gyro_rrw,
-            b.accel_rrw,
-            t.coriolis,
-            t.transport_rate,
-            t.gravity_height_correction,
-        ]
-        .iter()
-        .enumerate()
-        .fold(0u64, |acc, (i, &on)| acc | (u64::from(on) << i));
-        let mut out = vec![flags];
+        let mut out = vec![m.flags()];
         out.extend(
             [
                 m.dt_s,

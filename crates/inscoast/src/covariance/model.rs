@@ -22,23 +22,23 @@ pub const NAV_STATES: usize = 9;
 /// Which three-state sensor blocks follow the navigation states.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub(super) struct Blocks {
-    pub(super) gyro_gm: bool,
-    pub(super) accel_gm: bool,
-    pub(super) gyro_const: bool,
-    pub(super) accel_const: bool,
-    pub(super) gyro_rrw: bool,
-    pub(super) accel_rrw: bool,
+    gyro_gm: bool,
+    accel_gm: bool,
+    gyro_const: bool,
+    accel_const: bool,
+    gyro_rrw: bool,
+    accel_rrw: bool,
 }
 
 /// Offsets of the present sensor blocks, and the state dimension.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Offsets {
-    pub(super) gyro_gm: Option<usize>,
-    pub(super) accel_gm: Option<usize>,
-    pub(super) gyro_const: Option<usize>,
-    pub(super) accel_const: Option<usize>,
-    pub(super) gyro_rrw: Option<usize>,
-    pub(super) accel_rrw: Option<usize>,
+    gyro_gm: Option<usize>,
+    accel_gm: Option<usize>,
+    gyro_const: Option<usize>,
+    accel_const: Option<usize>,
+    gyro_rrw: Option<usize>,
+    accel_rrw: Option<usize>,
     pub(super) n: usize,
 }
 
@@ -188,6 +188,27 @@ const D_LAT_RAD: f64 = 1e-4;
 const D_H_M: f64 = 100.0;
 
 impl Model {
+    /// The model's switches as bits, for its fingerprint in the memo: the sensor blocks
+    /// present, then the Earth-model terms.
+    pub(super) fn flags(&self) -> u64 {
+        let b = self.blocks;
+        let t = self.terms;
+        [
+            b.gyro_gm,
+            b.accel_gm,
+            b.gyro_const,
+            b.accel_const,
+            b.gyro_rrw,
+            b.accel_rrw,
+            t.coriolis,
+            t.transport_rate,
+            t.gravity_height_correction,
+        ]
+        .iter()
+        .enumerate()
+        .fold(0u64, |acc, (i, &on)| acc | (u64::from(on) << i))
+    }
+
     /// The model of `cfg` restricted to `sources` (each also has to be active in `cfg`), with
     /// the error state at t = 0: the sensor blocks' initial covariance and mean (the
     /// navigation block is left zero, for [`Model::set_navigation_initial`]) and the first

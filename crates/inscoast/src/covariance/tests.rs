@@ -711,9 +711,10 @@ fn saved_state_round_trips_and_a_malformed_one_is_refused() {
     let e = serde_json::from_str::<Companion>(&serde_json::to_string(&bad).unwrap())
         .expect_err("shape");
     assert!(e.to_string().contains("do not fit"), "{e}");
-    let mut bad = c.s.clone();
-    bad.model.blocks.gyro_rrw = true;
-    assert!(serde_json::from_str::<Companion>(&serde_json::to_string(&bad).unwrap()).is_err());
+    let blob = serde_json::to_string(&c.s).unwrap();
+    let bad = blob.replacen("\"gyro_rrw\":false", "\"gyro_rrw\":true", 1);
+    assert_ne!(bad, blob, "the blob switches the rate-random-walk block on");
+    assert!(serde_json::from_str::<Companion>(&bad).is_err());
 }
 
 #[test]
