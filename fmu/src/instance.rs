@@ -617,6 +617,23 @@ impl Instance {
             }
             sim.set_inputs(&core.inputs);
             sim.advance_to(end - start).map_err(|e| e.to_string())?;
+            // The outputs are derived when read; their cheap precondition, a finite INS
+            // state, is checked after every step, so a step that left f64 is refused here.
+            let ins = sim.run().ins();
+            let finite = [ins.lat_rad, ins.lon_rad, ins.height_m]
+                .iter()
+                .chain(ins.vel_ned_mps.iter())
+                .chain(ins.q_nb.coords.iter())
+                .all(|x| x.is_finite());
+            if !finite {
+                return Err(format!(
+                    "outputs pos_err_*_m, vel_err_*_mps and att_err_*_deg rejected at t = {end} s: the INS state must be finite; the model left the range it can represent ({})",
+                    match core.params.likely_culprit() {
+                        Some(c) => format!("likely parameter: {c}"),
+                        None => "with the default parameters: shorten the coast".to_string(),
+                    }
+                ));
+            }
             core.time_s = end;
             // Derived and checked on the first read, so a step nobody reads costs no more
             // than the model's samples.
@@ -1105,16 +1122,16 @@ mod tests {
         i.setup_experiment(0.0, None);
         i.enter_initialization_mode();
         i.exit_initialization_mode();
-        // An INS velocity beyond f64: the next step's position error is infinite.
+        assert_eq!(i.do_step(0.0, 0.01), Status::Ok);
+        // An INS velocity beyond f64 after the step: the outputs derived from it are not
+        // finite, and the read is where they are derived and checked.
         let sim = i.core.sim.as_mut().unwrap();
         let mut saved = sim.save();
         saved.run.ins.vel_ned_mps.x = f64::INFINITY;
         sim.restore(&saved).unwrap();
         i.core.outputs = None;
-        // The step itself derives nothing, so it completes; the read checks.
-        assert_eq!(i.do_step(0.0, 0.01), Status::Ok);
         let mut x = [0.0];
-        assert_eq!(i.get_real(&[vr("pos_err_h_m")], &mut x), Status::Error);
+        assert_eq!(i.get_real(&[vr("vel_err_n_mps")], &mut x), Status::Error);
         let msg = last(&log);
         assert!(msg.starts_with("fmi2GetReal: output "), "{msg}");
         assert!(msg.contains("rejected: must be finite"), "{msg}");
@@ -1127,6 +1144,24 @@ mod tests {
         assert_eq!(i.do_step(0.01, 0.01), Status::Error, "no step in Error");
         // A parameter is not an output: it reads as ever.
         assert_eq!(i.get_real(&[vr("latitude_deg")], &mut x), Status::Ok);
+    }
+
+    #[test]
+    fn a_step_that_leaves_the_ins_state_non_finite_is_refused() {
+        let (mut i, log) = new();
+        i.setup_experiment(0.0, None);
+        i.enter_initialization_mode();
+        i.exit_initialization_mode();
+        let sim = i.core.sim.as_mut().unwrap();
+        let mut saved = sim.save();
+        saved.run.ins.vel_ned_mps.x = f64::INFINITY;
+        sim.restore(&saved).unwrap();
+        i.core.outputs = None;
+        assert_eq!(i.do_step(0.0, 0.01), Status::Error);
+        let msg = last(&log);
+        assert!(msg.starts_with("fmi2DoStep: outputs pos_err_*_m"), "{msg}");
+        assert!(msg.contains("the INS state must be finite"), "{msg}");
+        assert_eq!(i.state(), State::Error);
     }
 
     #[test]

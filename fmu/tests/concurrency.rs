@@ -52,7 +52,7 @@ fn a_second_thread_on_a_busy_instance_is_refused_and_changes_nothing() {
     let mut want = 0.0;
     // SAFETY: a live component.
     unsafe {
-        assert_eq!(reference.lib.fmi2DoStep(reference.c, 0.0, 2000.0, 1), OK);
+        assert_eq!(reference.lib.fmi2DoStep(reference.c, 0.0, 10000.0, 1), OK);
         assert_eq!(reference.lib.fmi2GetReal(reference.c, &h, 1, &mut want), OK);
     }
     let raw = Raw::new(&import, "busy");
@@ -63,12 +63,12 @@ fn a_second_thread_on_a_busy_instance_is_refused_and_changes_nothing() {
     let (refused, step) = std::thread::scope(|s| {
         let (shared, done) = (&shared, &done);
         let stepper = s.spawn(move || {
-            // SAFETY: a live component; a 2000 s step (200 000 samples) keeps it busy. The
+            // SAFETY: a live component; a 10 000 s step (10⁶ samples, about half a second) keeps it busy. The
             // step itself may meet a probe that holds the instance for an instant: then it is
             // refused in turn (leaving the instance unchanged) and tried again.
             let mut st = ERROR;
             for _ in 0..1000 {
-                st = unsafe { lib.fmi2DoStep(shared.0, 0.0, 2000.0, 1) };
+                st = unsafe { lib.fmi2DoStep(shared.0, 0.0, 10000.0, 1) };
                 if st != ERROR {
                     break;
                 }
@@ -79,7 +79,7 @@ fn a_second_thread_on_a_busy_instance_is_refused_and_changes_nothing() {
         });
         let mut refused = 0;
         // Let the step start first, then probe while it runs.
-        std::thread::sleep(std::time::Duration::from_millis(50));
+        std::thread::sleep(std::time::Duration::from_millis(5));
         while !done.load(Ordering::Acquire) {
             let mut x = 0.0;
             // SAFETY: as above; the FMU must refuse while the step runs.
