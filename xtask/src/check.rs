@@ -176,6 +176,11 @@ pub fn masters() -> Result<()> {
         ));
     }
     let venv = venv()?;
+    // In `xtask test` the test step has just built the CLI; here it is built first.
+    run(
+        "cargo build --release -p inscoast-cli",
+        cargo().args(["build", "--release", "-p", "inscoast-cli"]),
+    )?;
     let mut clock = Clock::default();
     external(&fmu, &venv, &mut clock)
 }

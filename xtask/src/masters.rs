@@ -9,7 +9,7 @@ use std::process::Command;
 
 use crate::check::{Clock, banner, capture, text};
 use crate::import_run::{self, Record};
-use crate::{cargo, root, target_dir};
+use crate::{root, target_dir};
 
 /// Seed of the master comparisons: not the default, so start values are exercised too.
 const SEED: i32 = 7;
@@ -299,22 +299,12 @@ fn dask_check(py: &Path, fmu: &Path, out_dir: &Path) -> Result<String> {
     }
 }
 
-/// Runs `inscoast campaign ARGS EXTRA` through cargo (release).
+/// Runs `inscoast campaign ARGS EXTRA` with the release binary the test step built (a
+/// `cargo run -p inscoast-cli` here would rebuild the library: the workspace test build
+/// unifies the verification suite's features into it).
 fn cli_campaign(args: &[&str], extra: &[&std::ffi::OsStr]) -> Result<()> {
-    let o = capture(
-        cargo()
-            .args([
-                "run",
-                "--release",
-                "--quiet",
-                "-p",
-                "inscoast-cli",
-                "--",
-                "campaign",
-            ])
-            .args(args)
-            .args(extra),
-    )?;
+    let exe = target_dir().join("release").join("inscoast");
+    let o = capture(Command::new(&exe).arg("campaign").args(args).args(extra))?;
     if o.status.success() {
         Ok(())
     } else {
