@@ -15,50 +15,21 @@
 
 use std::cell::UnsafeCell;
 use std::collections::HashSet;
-use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
+use std::ffi::{CStr, CString, c_char};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr::null_mut;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use crate::instance::{Instance, Logger, Status};
+pub use crate::fmi2::Fmi2CallbackFunctions;
+use crate::fmi2::{
+    Fmi2Boolean, Fmi2Byte, Fmi2CallbackLogger, Fmi2Component, Fmi2ComponentEnvironment,
+    Fmi2FmuState, Fmi2Integer, Fmi2Real, Fmi2Status, Fmi2StatusKind, Fmi2String, Fmi2Type,
+    Fmi2ValueReference, Logger, Status,
+};
+use crate::instance::Instance;
 use crate::machine::Func;
 use crate::snapshot::Snapshot;
-
-pub type Fmi2Component = *mut c_void;
-pub type Fmi2ComponentEnvironment = *mut c_void;
-pub type Fmi2FmuState = *mut c_void;
-pub type Fmi2Status = c_uint;
-pub type Fmi2Boolean = c_int;
-/// fmi2Type and fmi2StatusKind are C enums: `unsigned int` as the headers' binding has them.
-pub type Fmi2Type = c_uint;
-pub type Fmi2StatusKind = c_uint;
-pub type Fmi2ValueReference = c_uint;
-pub type Fmi2Real = f64;
-pub type Fmi2Integer = c_int;
-pub type Fmi2String = *const c_char;
-pub type Fmi2Byte = c_char;
-
-/// `fmi2CallbackLogger`: `message` is a printf format, hence variadic.
-pub type Fmi2CallbackLogger = unsafe extern "C" fn(
-    Fmi2ComponentEnvironment,
-    Fmi2String,
-    Fmi2Status,
-    Fmi2String,
-    Fmi2String,
-    ...
-);
-
-/// `fmi2CallbackFunctions`. The memory functions are not used
-/// (`canNotUseMemoryManagementFunctions = true`).
-#[repr(C)]
-pub struct Fmi2CallbackFunctions {
-    pub logger: Option<Fmi2CallbackLogger>,
-    pub allocate_memory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
-    pub free_memory: Option<unsafe extern "C" fn(*mut c_void)>,
-    pub step_finished: Option<unsafe extern "C" fn(Fmi2ComponentEnvironment, Fmi2Status)>,
-    pub component_environment: Fmi2ComponentEnvironment,
-}
 
 /// Makes `text` safe as a printf format: `%` doubled, so the master's `vsnprintf` prints the
 /// text as it is (and a logger that ignores the format still shows it readably).
@@ -956,7 +927,7 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::instance::FMI2_CO_SIMULATION;
+    use crate::fmi2::FMI2_CO_SIMULATION;
 
     use std::sync::Mutex;
 

@@ -1,21 +1,31 @@
 //! `InsCoast.fmu`: inscoast's [`Simulation`](inscoast::sim::Simulation) as an FMI 2.0
 //! Co-Simulation FMU.
 //!
-//! The crate holds no physics. [`ffi`] is the fmi2 C API and the only unsafe code; it turns C
-//! types into Rust ones and calls an [`Instance`], which enforces the FMI state machine
-//! ([`machine`]), validates every value against the variable table, dispatches by value
-//! reference and logs; [`snapshot`] saves and serializes FMU states. The built `cdylib`
-//! (`libinscoast_fmu.so`) is packaged as `binaries/linux64/InsCoast.so` by `cargo xtask fmu`.
+//! The crate holds no physics. [`ffi`] is the fmi2 C API and the only unsafe code; it turns
+//! C pointers into Rust references and slices and calls an [`Instance`], which enforces the
+//! FMI state machine ([`machine`]) and logs. [`fmi2`] is the FMI vocabulary (C types,
+//! statuses, the logger), where every C integer is converted; [`values`] reads and writes
+//! values by value reference, checked against the variable table; [`saved`] is what an
+//! instance's state holds and [`snapshot`] its byte form. The dependencies run one way:
+//! `ffi` → `instance` → `values`, `snapshot` → `saved` → `machine`, `fmi2`. The built
+//! `cdylib` (`libinscoast_fmu.so`) is packaged as `binaries/linux64/InsCoast.so` by
+//! `cargo xtask fmu`.
 
 #![deny(unsafe_code)]
 
 // The fmi2 C API: the crate's only unsafe code.
 #[allow(unsafe_code)]
 pub mod ffi;
+pub mod fmi2;
 pub mod instance;
 pub mod machine;
 mod saved;
 pub mod snapshot;
+mod values;
 
-pub use instance::{Instance, Logger, Status};
+pub use fmi2::{Logger, Status};
+pub use instance::Instance;
 pub use machine::{Func, State};
+
+/// The result of a call body: `Err` carries the message after the function name.
+pub(crate) type Outcome<T = ()> = Result<T, String>;

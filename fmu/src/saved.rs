@@ -1,18 +1,70 @@
-//! What an FMU state holds, as plain data: the state machine's state, the experiment's
-//! times, the bits of every parameter and input value, and the model's [`SimState`]
-//! (random-number streams included). [`crate::snapshot`] wraps it in the one envelope and
-//! checksum; this module turns it into an instance's [`Core`] and back, checking everything a
-//! tampered blob could get wrong.
+//! The saved state of an instance: [`InstanceState`], everything an FMU state holds (the
+//! state machine's state, the experiment's times, the parameter and input values and the
+//! model), and [`Saved`], its plain-data form (the bits of every value, the model's
+//! [`SimState`] with its random-number streams). [`crate::snapshot`] wraps a [`Saved`] in the
+//! one envelope and checksum; this module turns an [`InstanceState`] into one and back,
+//! checking everything a tampered blob could get wrong.
 
 use inscoast::sim::{SimState, Simulation};
-use model_description::{Causality, Inputs, Kind, Parameters, VARIABLES, Value, Variable};
+use model_description::{
+    Causality, Inputs, Kind, OUTPUT_COUNT, Parameters, VARIABLES, Value, Variable,
+};
 use serde::{Deserialize, Serialize};
 
-use crate::instance::Core;
+use crate::Outcome;
 use crate::machine::State;
 
-/// The plain-data form of a [`Core`]. Reals are kept as their bits, so any value (NaN
-/// included) reads back exactly.
+/// Everything an FMU state saves: the state machine, the values set, the experiment and the
+/// model. Cloning it is `fmi2GetFMUstate`.
+#[derive(Debug, Clone)]
+pub(crate) struct InstanceState {
+    pub state: State,
+    pub params: Parameters,
+    pub inputs: Inputs,
+    pub start_time_s: f64,
+    pub stop_time_s: Option<f64>,
+    /// End of the last communication step (= start time before the first).
+    pub time_s: f64,
+    /// Built from `params` when first needed; dropped when a fixed parameter changes.
+    pub sim: Option<Simulation>,
+    /// The outputs of `sim` now, in table order, derived and checked on the first read;
+    /// `None` after anything that changes them (every step). The deferred slots
+    /// ([`crate::values::deferred_slot`]) are valid only when `deferred_ready`.
+    pub outputs: Option<[Value; OUTPUT_COUNT]>,
+    /// Whether the deferred outputs in `outputs` have been evaluated.
+    pub deferred_ready: bool,
+}
+
+impl InstanceState {
+    /// A new instance's: Instantiated, every variable at its start value, no model yet.
+    pub fn new() -> Self {
+        Self {
+            state: State::Instantiated,
+            params: Parameters::default(),
+            inputs: Inputs::default(),
+            start_time_s: 0.0,
+            stop_time_s: None,
+            time_s: 0.0,
+            sim: None,
+            outputs: None,
+            deferred_ready: false,
+        }
+    }
+
+    /// The simulation of the current parameters, built on first use (cross-parameter rules
+    /// are checked then).
+    pub fn sim(&mut self) -> Outcome<&mut Simulation> {
+        if self.sim.is_none() {
+            let sim = Simulation::new(&self.params).map_err(|e| e.to_string())?;
+            self.sim = Some(sim);
+            self.outputs = None;
+        }
+        Ok(self.sim.as_mut().expect("just built"))
+    }
+}
+
+/// The plain-data form of an [`InstanceState`]. Reals are kept as their bits, so any value
+/// (NaN included) reads back exactly.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub(crate) struct Saved {
     pub guid: String,
@@ -42,7 +94,7 @@ fn bits(value: Option<Value>) -> u64 {
 }
 
 impl Saved {
-    pub fn of(core: &Core) -> Saved {
+    pub fn of(core: &InstanceState) -> Saved {
         Saved {
             guid: model_description::guid(),
             state: core.state as u8,
@@ -63,7 +115,7 @@ impl Saved {
     }
 
     /// The instance data this describes, or why it cannot be one of this FMU's states.
-    pub fn into_core(self) -> Result<Core, String> {
+    pub fn into_state(self) -> Outcome<InstanceState> {
         let guid = model_description::guid();
         if self.guid != guid {
             return Err(format!(
@@ -149,7 +201,7 @@ impl Saved {
                 Some(sim)
             }
         };
-        Ok(Core {
+        Ok(InstanceState {
             state,
             params,
             inputs,

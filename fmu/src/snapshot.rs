@@ -1,7 +1,7 @@
 //! FMU states (fmi2GetFMUstate) and their byte form (fmi2SerializeFMUstate): the one
 //! envelope and checksum around a [`Saved`].
 //!
-//! A [`Snapshot`] is a copy of the instance's [`Core`]. The byte form is
+//! A [`Snapshot`] is a copy of the instance's [`InstanceState`]. The byte form is
 //!
 //! ```text
 //! magic "INSCOAST-FMUSTATE-3" | body length u64 LE | CRC-32 of body u32 LE | body
@@ -11,14 +11,14 @@
 //! postcard is a compact binary serde format that writes every f64 as its 8 bytes, so a
 //! state reads back bit for bit, NaN and infinities included. Decoding checks the length,
 //! the checksum, that the body is read exactly to its end, and then everything
-//! [`Saved::into_core`] checks (GUID, state, times against the model's sample count, every
+//! [`Saved::into_state`] checks (GUID, state, times against the model's sample count, every
 //! value against the table), so a corrupted, truncated or foreign blob is refused with a
 //! reason and never half-restored.
 
 use std::sync::OnceLock;
 
-use crate::instance::Core;
-use crate::saved::Saved;
+use crate::Outcome;
+use crate::saved::{InstanceState, Saved};
 
 const MAGIC: &[u8] = b"INSCOAST-FMUSTATE-3";
 const HEADER: usize = MAGIC.len() + 12;
@@ -26,29 +26,29 @@ const HEADER: usize = MAGIC.len() + 12;
 /// A saved FMU state.
 #[derive(Debug)]
 pub struct Snapshot {
-    core: Core,
+    state: InstanceState,
     bytes: OnceLock<Vec<u8>>,
 }
 
 impl Snapshot {
-    pub(crate) fn new(core: Core) -> Self {
+    pub(crate) fn new(state: InstanceState) -> Self {
         Self {
-            core,
+            state,
             bytes: OnceLock::new(),
         }
     }
 
-    pub(crate) fn core(&self) -> &Core {
-        &self.core
+    pub(crate) fn state(&self) -> &InstanceState {
+        &self.state
     }
 
     /// The serialized form, computed once.
     pub fn bytes(&self) -> &[u8] {
-        self.bytes.get_or_init(|| encode(&self.core))
+        self.bytes.get_or_init(|| encode(&self.state))
     }
 }
 
-fn encode(core: &Core) -> Vec<u8> {
+fn encode(core: &InstanceState) -> Vec<u8> {
     // Serializing plain data into a Vec cannot fail; an empty body would be refused on read.
     seal(&postcard::to_allocvec(&Saved::of(core)).unwrap_or_default())
 }
@@ -70,7 +70,7 @@ pub fn body(bytes: &[u8]) -> Option<&[u8]> {
 }
 
 /// Reads a serialized FMU state back.
-pub(crate) fn decode(bytes: &[u8]) -> Result<Core, String> {
+pub(crate) fn decode(bytes: &[u8]) -> Outcome<InstanceState> {
     if bytes.len() < HEADER || &bytes[..MAGIC.len()] != MAGIC {
         return Err("not an InsCoast FMU state (bad header)".into());
     }
@@ -98,7 +98,7 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<Core, String> {
     if !rest.is_empty() {
         return Err(format!("{} unread bytes at the end", rest.len()));
     }
-    saved.into_core()
+    saved.into_state()
 }
 
 #[cfg(test)]
@@ -107,8 +107,8 @@ mod tests {
     use crate::machine::State;
     use inscoast::sim::Simulation;
 
-    fn stepped_core() -> Core {
-        let mut core = Core::new();
+    fn stepped_core() -> InstanceState {
+        let mut core = InstanceState::new();
         core.params.seed = 42;
         let mut sim = Simulation::new(&core.params).unwrap();
         sim.advance_to(0.5).unwrap();
