@@ -1,8 +1,11 @@
 //! The fmi2 C API: the 25 common and 9 co-simulation functions of FMI 2.0, and the only
-//! `unsafe` code of the FMU.
+//! `unsafe` code of the FMU. The file is long because it is one flat list of the 34 exports,
+//! each a few lines that turn C arguments into Rust ones; the FMI logic is in
+//! [`Instance`] and the C types in [`crate::fmi2`].
 //!
-//! Each function converts its C arguments (NULL pointers become `None` or a refusal, arrays
-//! become slices, `fmi2Boolean` a `bool`), runs the matching [`Instance`] method inside
+//! Each export names its function once (`export!`, as Reference-FMUs' `BEGIN_FUNCTION`),
+//! converts its C arguments (NULL pointers become `None` or a refusal, arrays become
+//! slices, `fmi2Boolean` a `bool`), runs the matching [`Instance`] method inside
 //! [`std::panic::catch_unwind`] and converts the status back. A panic never crosses the
 //! boundary: it becomes `fmi2Fatal` with a logged message, and the instance stays unusable.
 //!
@@ -25,7 +28,7 @@ pub use crate::fmi2::Fmi2CallbackFunctions;
 use crate::fmi2::{
     Fmi2Boolean, Fmi2Byte, Fmi2CallbackLogger, Fmi2Component, Fmi2ComponentEnvironment,
     Fmi2FmuState, Fmi2Integer, Fmi2Real, Fmi2Status, Fmi2StatusKind, Fmi2String, Fmi2Type,
-    Fmi2ValueReference, Logger, Status,
+    Fmi2ValueReference, Logger, Status, flag, to_c_boolean,
 };
 use crate::instance::Instance;
 use crate::machine::Func;
@@ -65,7 +68,7 @@ impl Logger for CLogger {
             (self.func)(
                 self.env,
                 self.name.as_ptr(),
-                status as Fmi2Status,
+                status.to_c(),
                 category.as_ptr(),
                 message.as_ptr(),
             )
@@ -198,11 +201,11 @@ unsafe fn with_states(
 ) -> Fmi2Status {
     if c.is_null() {
         // No instance, so no logger to report to.
-        return Status::Error as Fmi2Status;
+        return Status::Error.to_c();
     }
     // SAFETY: the caller's contract.
     let comp = unsafe { &*(c as *const Component) };
-    guarded(comp, f, body) as Fmi2Status
+    guarded(comp, f, body).to_c()
 }
 
 /// The panic guard around one call on a component: busy flag, catch_unwind, and on a panic
@@ -289,6 +292,50 @@ fn foreign_state(inst: &mut Instance, f: Func) -> Status {
     )
 }
 
+/// Defines one export that takes an instance. The function's C name is written once: its
+/// [`Func`] (state mask and log name) is derived from that name at compile time and bound to
+/// the body's second parameter, as Reference-FMUs' `BEGIN_FUNCTION` does. `instance |i, f|`
+/// runs the body on the [`Instance`] through [`with`], `states |g, f|` on the [`Guarded`]
+/// part through [`with_states`]: NULL check, busy flag and `catch_unwind` either way.
+macro_rules! export {
+    (
+        $(#[$attr:meta])*
+        fn $name:ident($c:ident: Fmi2Component $(, $arg:ident: $ty:ty)* $(,)?)
+        instance |$i:ident, $f:ident| $body:expr
+    ) => {
+        $(#[$attr])*
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $name($c: Fmi2Component $(, $arg: $ty)*) -> Fmi2Status {
+            const FUNC: Func = Func::of_export(stringify!($name));
+            // SAFETY: the export's contract, in its doc comment.
+            unsafe {
+                with($c, FUNC, |$i| {
+                    let $f = FUNC;
+                    $body
+                })
+            }
+        }
+    };
+    (
+        $(#[$attr:meta])*
+        fn $name:ident($c:ident: Fmi2Component $(, $arg:ident: $ty:ty)* $(,)?)
+        states |$g:ident, $f:ident| $body:expr
+    ) => {
+        $(#[$attr])*
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $name($c: Fmi2Component $(, $arg: $ty)*) -> Fmi2Status {
+            const FUNC: Func = Func::of_export(stringify!($name));
+            // SAFETY: the export's contract, in its doc comment.
+            unsafe {
+                with_states($c, FUNC, |$g| {
+                    let $f = FUNC;
+                    $body
+                })
+            }
+        }
+    };
+}
+
 // ----------------------------------------------------------------------------------------
 // Inquire platform and version, logging
 // ----------------------------------------------------------------------------------------
@@ -307,24 +354,21 @@ pub unsafe extern "C" fn fmi2GetVersion() -> *const c_char {
     c"2.0".as_ptr()
 }
 
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `categories` points to `n_categories` C strings.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetDebugLogging(
-    c: Fmi2Component,
-    logging_on: Fmi2Boolean,
-    n_categories: usize,
-    categories: *const Fmi2String,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::SetDebugLogging, |inst| {
-            let Some(ptrs) = slice(categories, n_categories) else {
-                return inst.null_argument(Func::SetDebugLogging, "categories");
-            };
-            let names: Vec<Option<String>> = ptrs.iter().map(|&p| text(p)).collect();
-            let names: Vec<Option<&str>> = names.iter().map(|n| n.as_deref()).collect();
-            inst.set_debug_logging(logging_on != 0, &names)
-        })
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `categories` points to `n_categories` C strings.
+    fn fmi2SetDebugLogging(
+        c: Fmi2Component,
+        logging_on: Fmi2Boolean,
+        n_categories: usize,
+        categories: *const Fmi2String,
+    ) instance |i, f| {
+        let Some(ptrs) = slice(categories, n_categories) else {
+            return i.null_argument(f, "categories");
+        };
+        let names: Vec<Option<String>> = ptrs.iter().map(|&p| text(p)).collect();
+        let names: Vec<Option<&str>> = names.iter().map(|n| n.as_deref()).collect();
+        i.set_debug_logging(flag(logging_on), &names)
     }
 }
 
@@ -366,7 +410,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
             fmu_type,
             guid.as_deref(),
             logger.clone(),
-            logging_on != 0,
+            flag(logging_on),
         ) {
             Some(inst) => Box::into_raw(Box::new(Component::new(logger, inst))) as Fmi2Component,
             None => null_mut(),
@@ -404,182 +448,148 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: Fmi2Component) {
 // Initialization, termination, reset
 // ----------------------------------------------------------------------------------------
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetupExperiment(
-    c: Fmi2Component,
-    _tolerance_defined: Fmi2Boolean,
-    _tolerance: Fmi2Real,
-    start_time: Fmi2Real,
-    stop_time_defined: Fmi2Boolean,
-    stop_time: Fmi2Real,
-) -> Fmi2Status {
-    let stop = (stop_time_defined != 0).then_some(stop_time);
-    unsafe {
-        with(c, Func::SetupExperiment, |i| {
-            i.setup_experiment(start_time, stop)
-        })
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2SetupExperiment(
+        c: Fmi2Component,
+        _tolerance_defined: Fmi2Boolean,
+        _tolerance: Fmi2Real,
+        start_time: Fmi2Real,
+        stop_time_defined: Fmi2Boolean,
+        stop_time: Fmi2Real,
+    ) instance |i, _f| {
+        i.setup_experiment(start_time, flag(stop_time_defined).then_some(stop_time))
     }
 }
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Fmi2Component) -> Fmi2Status {
-    unsafe {
-        with(c, Func::EnterInitializationMode, |i| {
-            i.enter_initialization_mode()
-        })
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2EnterInitializationMode(c: Fmi2Component) instance |i, _f| {
+        i.enter_initialization_mode()
     }
 }
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Fmi2Component) -> Fmi2Status {
-    unsafe {
-        with(c, Func::ExitInitializationMode, |i| {
-            i.exit_initialization_mode()
-        })
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2ExitInitializationMode(c: Fmi2Component) instance |i, _f| {
+        i.exit_initialization_mode()
     }
 }
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2Terminate(c: Fmi2Component) -> Fmi2Status {
-    unsafe { with(c, Func::Terminate, |i| i.terminate()) }
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2Terminate(c: Fmi2Component) instance |i, _f| i.terminate()
 }
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2Reset(c: Fmi2Component) -> Fmi2Status {
-    unsafe { with(c, Func::Reset, |i| i.reset()) }
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2Reset(c: Fmi2Component) instance |i, _f| i.reset()
 }
 
 // ----------------------------------------------------------------------------------------
 // Getting and setting values
 // ----------------------------------------------------------------------------------------
 
+/// fmi2Get<Type> and fmi2Set<Type> for one type: the two C names, the C type and the two
+/// [`Instance`] methods.
 macro_rules! get_set {
-    ($get:ident, $set:ident, $c_ty:ty, $get_m:ident, $set_m:ident, $fget:ident, $fset:ident) => {
-        /// # Safety
-        /// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn $get(
-            c: Fmi2Component,
-            vr: *const Fmi2ValueReference,
-            nvr: usize,
-            value: *mut $c_ty,
-        ) -> Fmi2Status {
-            unsafe {
-                with(c, Func::$fget, |i| {
-                    let Some(vr) = slice(vr, nvr) else {
-                        return i.null_argument(Func::$fget, "vr");
-                    };
-                    let Some(value) = slice_mut(value, nvr) else {
-                        return i.null_argument(Func::$fget, "value");
-                    };
-                    i.$get_m(vr, value)
-                })
+    ($get:ident, $set:ident, $c_ty:ty, $get_m:ident, $set_m:ident) => {
+        export! {
+            /// # Safety
+            /// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
+            fn $get(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                nvr: usize,
+                value: *mut $c_ty,
+            ) instance |i, f| {
+                let Some(vr) = slice(vr, nvr) else {
+                    return i.null_argument(f, "vr");
+                };
+                let Some(value) = slice_mut(value, nvr) else {
+                    return i.null_argument(f, "value");
+                };
+                i.$get_m(vr, value)
             }
         }
 
-        /// # Safety
-        /// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn $set(
-            c: Fmi2Component,
-            vr: *const Fmi2ValueReference,
-            nvr: usize,
-            value: *const $c_ty,
-        ) -> Fmi2Status {
-            unsafe {
-                with(c, Func::$fset, |i| {
-                    let Some(vr) = slice(vr, nvr) else {
-                        return i.null_argument(Func::$fset, "vr");
-                    };
-                    let Some(value) = slice(value, nvr) else {
-                        return i.null_argument(Func::$fset, "value");
-                    };
-                    i.$set_m(vr, value)
-                })
+        export! {
+            /// # Safety
+            /// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
+            fn $set(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                nvr: usize,
+                value: *const $c_ty,
+            ) instance |i, f| {
+                let Some(vr) = slice(vr, nvr) else {
+                    return i.null_argument(f, "vr");
+                };
+                let Some(value) = slice(value, nvr) else {
+                    return i.null_argument(f, "value");
+                };
+                i.$set_m(vr, value)
             }
         }
     };
 }
 
-get_set!(
-    fmi2GetReal,
-    fmi2SetReal,
-    Fmi2Real,
-    get_real,
-    set_real,
-    GetReal,
-    SetReal
-);
+get_set!(fmi2GetReal, fmi2SetReal, Fmi2Real, get_real, set_real);
 get_set!(
     fmi2GetInteger,
     fmi2SetInteger,
     Fmi2Integer,
     get_integer,
-    set_integer,
-    GetInteger,
-    SetInteger
+    set_integer
 );
 get_set!(
     fmi2GetBoolean,
     fmi2SetBoolean,
     Fmi2Boolean,
     get_boolean,
-    set_boolean,
-    GetBoolean,
-    SetBoolean
+    set_boolean
 );
 
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetString(
-    c: Fmi2Component,
-    vr: *const Fmi2ValueReference,
-    nvr: usize,
-    value: *mut Fmi2String,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::GetString, |i| {
-            let Some(vr) = slice(vr, nvr) else {
-                return i.null_argument(Func::GetString, "vr");
-            };
-            if nvr > 0 && value.is_null() {
-                return i.null_argument(Func::GetString, "value");
-            }
-            i.get_string(vr)
-        })
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
+    fn fmi2GetString(
+        c: Fmi2Component,
+        vr: *const Fmi2ValueReference,
+        nvr: usize,
+        value: *mut Fmi2String,
+    ) instance |i, f| {
+        let Some(vr) = slice(vr, nvr) else {
+            return i.null_argument(f, "vr");
+        };
+        if nvr > 0 && value.is_null() {
+            return i.null_argument(f, "value");
+        }
+        i.get_string(vr)
     }
 }
 
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetString(
-    c: Fmi2Component,
-    vr: *const Fmi2ValueReference,
-    nvr: usize,
-    value: *const Fmi2String,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::SetString, |i| {
-            let Some(vr) = slice(vr, nvr) else {
-                return i.null_argument(Func::SetString, "vr");
-            };
-            if nvr > 0 && value.is_null() {
-                return i.null_argument(Func::SetString, "value");
-            }
-            i.set_string(vr)
-        })
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
+    fn fmi2SetString(
+        c: Fmi2Component,
+        vr: *const Fmi2ValueReference,
+        nvr: usize,
+        value: *const Fmi2String,
+    ) instance |i, f| {
+        let Some(vr) = slice(vr, nvr) else {
+            return i.null_argument(f, "vr");
+        };
+        if nvr > 0 && value.is_null() {
+            return i.null_argument(f, "value");
+        }
+        i.set_string(vr)
     }
 }
 
@@ -587,153 +597,132 @@ pub unsafe extern "C" fn fmi2SetString(
 // FMU states
 // ----------------------------------------------------------------------------------------
 
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `state` writable, pointing to NULL or to a state of
-/// this instance.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetFMUstate(c: Fmi2Component, state: *mut Fmi2FmuState) -> Fmi2Status {
-    unsafe {
-        with_states(c, Func::GetFMUstate, |g| {
-            if state.is_null() {
-                return g.inst.null_argument(Func::GetFMUstate, "FMUstate");
-            }
-            if (*state).is_null() {
-                match g.inst.get_fmu_state() {
-                    Ok(snap) => {
-                        *state = g.hand_out(snap);
-                        Status::Ok
-                    }
-                    Err(s) => s,
-                }
-            } else {
-                match live(&g.states, *state) {
-                    Some(snap) => g.inst.update_fmu_state(snap),
-                    None => foreign_state(&mut g.inst, Func::GetFMUstate),
-                }
-            }
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `state` a state of this instance.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetFMUstate(c: Fmi2Component, state: Fmi2FmuState) -> Fmi2Status {
-    unsafe {
-        with_states(c, Func::SetFMUstate, |g| match live(&g.states, state) {
-            Some(snap) => g.inst.set_fmu_state(snap),
-            None => foreign_state(&mut g.inst, Func::SetFMUstate),
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `state` NULL or points to NULL or a state of this
-/// instance.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2FreeFMUstate(
-    c: Fmi2Component,
-    state: *mut Fmi2FmuState,
-) -> Fmi2Status {
-    unsafe {
-        with_states(c, Func::FreeFMUstate, |g| {
-            let status = g.inst.free_fmu_state();
-            if status != Status::Ok || state.is_null() || (*state).is_null() {
-                return status;
-            }
-            if !g.free(*state) {
-                return foreign_state(&mut g.inst, Func::FreeFMUstate);
-            }
-            *state = null_mut();
-            Status::Ok
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `state` a state of this instance; `size` writable.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
-    c: Fmi2Component,
-    state: Fmi2FmuState,
-    size: *mut usize,
-) -> Fmi2Status {
-    unsafe {
-        with_states(c, Func::SerializedFMUstateSize, |g| {
-            if size.is_null() {
-                return g.inst.null_argument(Func::SerializedFMUstateSize, "size");
-            }
-            let Some(snap) = live(&g.states, state) else {
-                return foreign_state(&mut g.inst, Func::SerializedFMUstateSize);
-            };
-            match g.inst.serialized_fmu_state_size(snap) {
-                Ok(n) => {
-                    *size = n;
-                    Status::Ok
-                }
-                Err(s) => s,
-            }
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `state` a state of this instance; `serialized_state`
-/// points to `size` writable bytes.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SerializeFMUstate(
-    c: Fmi2Component,
-    state: Fmi2FmuState,
-    serialized_state: *mut Fmi2Byte,
-    size: usize,
-) -> Fmi2Status {
-    unsafe {
-        with_states(c, Func::SerializeFMUstate, |g| {
-            let Some(snap) = live(&g.states, state) else {
-                return foreign_state(&mut g.inst, Func::SerializeFMUstate);
-            };
-            let Some(out) = slice_mut(serialized_state as *mut u8, size) else {
-                return g
-                    .inst
-                    .null_argument(Func::SerializeFMUstate, "serializedState");
-            };
-            g.inst.serialize_fmu_state(snap, out)
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `serialized_state` points to `size` bytes; `state`
-/// writable, pointing to NULL or to a state of this instance (which is then overwritten).
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
-    c: Fmi2Component,
-    serialized_state: *const Fmi2Byte,
-    size: usize,
-    state: *mut Fmi2FmuState,
-) -> Fmi2Status {
-    unsafe {
-        with_states(c, Func::DeSerializeFMUstate, |g| {
-            if state.is_null() {
-                return g.inst.null_argument(Func::DeSerializeFMUstate, "FMUstate");
-            }
-            let Some(bytes) = slice(serialized_state as *const u8, size) else {
-                return g
-                    .inst
-                    .null_argument(Func::DeSerializeFMUstate, "serializedState");
-            };
-            match g.inst.deserialize_fmu_state(bytes) {
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `state` writable, pointing to NULL or to a state
+    /// of this instance.
+    fn fmi2GetFMUstate(c: Fmi2Component, state: *mut Fmi2FmuState) states |g, f| {
+        if state.is_null() {
+            return g.inst.null_argument(f, "FMUstate");
+        }
+        if (*state).is_null() {
+            match g.inst.get_fmu_state() {
                 Ok(snap) => {
-                    // A live state of ours is reused in place rather than leaked.
-                    match live(&g.states, *state) {
-                        Some(old) => *old = snap,
-                        None => *state = g.hand_out(snap),
-                    }
+                    *state = g.hand_out(snap);
                     Status::Ok
                 }
                 Err(s) => s,
             }
-        })
+        } else {
+            match live(&g.states, *state) {
+                Some(snap) => g.inst.update_fmu_state(snap),
+                None => foreign_state(&mut g.inst, f),
+            }
+        }
+    }
+}
+
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `state` a state of this instance.
+    fn fmi2SetFMUstate(c: Fmi2Component, state: Fmi2FmuState) states |g, f| {
+        match live(&g.states, state) {
+            Some(snap) => g.inst.set_fmu_state(snap),
+            None => foreign_state(&mut g.inst, f),
+        }
+    }
+}
+
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `state` NULL or points to NULL or a state of
+    /// this instance.
+    fn fmi2FreeFMUstate(c: Fmi2Component, state: *mut Fmi2FmuState) states |g, f| {
+        let status = g.inst.free_fmu_state();
+        if status != Status::Ok || state.is_null() || (*state).is_null() {
+            return status;
+        }
+        if !g.free(*state) {
+            return foreign_state(&mut g.inst, f);
+        }
+        *state = null_mut();
+        Status::Ok
+    }
+}
+
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `state` a state of this instance; `size`
+    /// writable.
+    fn fmi2SerializedFMUstateSize(
+        c: Fmi2Component,
+        state: Fmi2FmuState,
+        size: *mut usize,
+    ) states |g, f| {
+        if size.is_null() {
+            return g.inst.null_argument(f, "size");
+        }
+        let Some(snap) = live(&g.states, state) else {
+            return foreign_state(&mut g.inst, f);
+        };
+        match g.inst.serialized_fmu_state_size(snap) {
+            Ok(n) => {
+                *size = n;
+                Status::Ok
+            }
+            Err(s) => s,
+        }
+    }
+}
+
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `state` a state of this instance;
+    /// `serialized_state` points to `size` writable bytes.
+    fn fmi2SerializeFMUstate(
+        c: Fmi2Component,
+        state: Fmi2FmuState,
+        serialized_state: *mut Fmi2Byte,
+        size: usize,
+    ) states |g, f| {
+        let Some(snap) = live(&g.states, state) else {
+            return foreign_state(&mut g.inst, f);
+        };
+        let Some(out) = slice_mut(serialized_state as *mut u8, size) else {
+            return g.inst.null_argument(f, "serializedState");
+        };
+        g.inst.serialize_fmu_state(snap, out)
+    }
+}
+
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `serialized_state` points to `size` bytes;
+    /// `state` writable, pointing to NULL or to a state of this instance (which is then
+    /// overwritten).
+    fn fmi2DeSerializeFMUstate(
+        c: Fmi2Component,
+        serialized_state: *const Fmi2Byte,
+        size: usize,
+        state: *mut Fmi2FmuState,
+    ) states |g, f| {
+        if state.is_null() {
+            return g.inst.null_argument(f, "FMUstate");
+        }
+        let Some(bytes) = slice(serialized_state as *const u8, size) else {
+            return g.inst.null_argument(f, "serializedState");
+        };
+        match g.inst.deserialize_fmu_state(bytes) {
+            Ok(snap) => {
+                // A live state of ours is reused in place rather than leaked.
+                match live(&g.states, *state) {
+                    Some(old) => *old = snap,
+                    None => *state = g.hand_out(snap),
+                }
+                Status::Ok
+            }
+            Err(s) => s,
+        }
     }
 }
 
@@ -741,65 +730,47 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
 // Derivatives: declared unsupported in modelDescription.xml
 // ----------------------------------------------------------------------------------------
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
-    c: Fmi2Component,
-    _v_unknown_ref: *const Fmi2ValueReference,
-    _n_unknown: usize,
-    _v_known_ref: *const Fmi2ValueReference,
-    _n_known: usize,
-    _dv_known: *const Fmi2Real,
-    _dv_unknown: *mut Fmi2Real,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::GetDirectionalDerivative, |i| {
-            i.unsupported(
-                Func::GetDirectionalDerivative,
-                "providesDirectionalDerivative = false in modelDescription.xml",
-            )
-        })
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2GetDirectionalDerivative(
+        c: Fmi2Component,
+        _v_unknown_ref: *const Fmi2ValueReference,
+        _n_unknown: usize,
+        _v_known_ref: *const Fmi2ValueReference,
+        _n_known: usize,
+        _dv_known: *const Fmi2Real,
+        _dv_unknown: *mut Fmi2Real,
+    ) instance |i, f| {
+        i.unsupported(f, "providesDirectionalDerivative = false in modelDescription.xml")
     }
 }
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
-    c: Fmi2Component,
-    _vr: *const Fmi2ValueReference,
-    _nvr: usize,
-    _order: *const Fmi2Integer,
-    _value: *const Fmi2Real,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::SetRealInputDerivatives, |i| {
-            i.unsupported(
-                Func::SetRealInputDerivatives,
-                "canInterpolateInputs = false: inputs are held constant over each step",
-            )
-        })
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2SetRealInputDerivatives(
+        c: Fmi2Component,
+        _vr: *const Fmi2ValueReference,
+        _nvr: usize,
+        _order: *const Fmi2Integer,
+        _value: *const Fmi2Real,
+    ) instance |i, f| {
+        i.unsupported(f, "canInterpolateInputs = false: inputs are held constant over each step")
     }
 }
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
-    c: Fmi2Component,
-    _vr: *const Fmi2ValueReference,
-    _nvr: usize,
-    _order: *const Fmi2Integer,
-    _value: *mut Fmi2Real,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::GetRealOutputDerivatives, |i| {
-            i.unsupported(
-                Func::GetRealOutputDerivatives,
-                "maxOutputDerivativeOrder = 0 in modelDescription.xml",
-            )
-        })
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2GetRealOutputDerivatives(
+        c: Fmi2Component,
+        _vr: *const Fmi2ValueReference,
+        _nvr: usize,
+        _order: *const Fmi2Integer,
+        _value: *mut Fmi2Real,
+    ) instance |i, f| {
+        i.unsupported(f, "maxOutputDerivativeOrder = 0 in modelDescription.xml")
     }
 }
 
@@ -807,138 +778,116 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
 // Co-simulation stepping and status
 // ----------------------------------------------------------------------------------------
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2DoStep(
-    c: Fmi2Component,
-    current_communication_point: Fmi2Real,
-    communication_step_size: Fmi2Real,
-    _no_set_fmu_state_prior_to_current_point: Fmi2Boolean,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::DoStep, |i| {
-            i.do_step(current_communication_point, communication_step_size)
-        })
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2DoStep(
+        c: Fmi2Component,
+        current_communication_point: Fmi2Real,
+        communication_step_size: Fmi2Real,
+        _no_set_fmu_state_prior_to_current_point: Fmi2Boolean,
+    ) instance |i, _f| {
+        i.do_step(current_communication_point, communication_step_size)
     }
 }
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2CancelStep(c: Fmi2Component) -> Fmi2Status {
-    unsafe { with(c, Func::CancelStep, |i| i.cancel_step()) }
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2CancelStep(c: Fmi2Component) instance |i, _f| i.cancel_step()
 }
 
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `value` writable.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetStatus(
-    c: Fmi2Component,
-    kind: Fmi2StatusKind,
-    value: *mut Fmi2Status,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::GetStatus, |i| {
-            if value.is_null() {
-                return i.null_argument(Func::GetStatus, "value");
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `value` writable.
+    fn fmi2GetStatus(
+        c: Fmi2Component,
+        kind: Fmi2StatusKind,
+        value: *mut Fmi2Status,
+    ) instance |i, f| {
+        if value.is_null() {
+            return i.null_argument(f, "value");
+        }
+        match i.get_status(kind) {
+            Ok(s) => {
+                *value = s.to_c();
+                Status::Ok
             }
-            match i.get_status(kind) {
-                Ok(s) => {
-                    *value = s as Fmi2Status;
-                    Status::Ok
-                }
-                Err(s) => s,
-            }
-        })
+            Err(s) => s,
+        }
     }
 }
 
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `value` writable.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetRealStatus(
-    c: Fmi2Component,
-    kind: Fmi2StatusKind,
-    value: *mut Fmi2Real,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::GetRealStatus, |i| {
-            if value.is_null() {
-                return i.null_argument(Func::GetRealStatus, "value");
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `value` writable.
+    fn fmi2GetRealStatus(
+        c: Fmi2Component,
+        kind: Fmi2StatusKind,
+        value: *mut Fmi2Real,
+    ) instance |i, f| {
+        if value.is_null() {
+            return i.null_argument(f, "value");
+        }
+        match i.get_real_status(kind) {
+            Ok(t) => {
+                *value = t;
+                Status::Ok
             }
-            match i.get_real_status(kind) {
-                Ok(t) => {
-                    *value = t;
-                    Status::Ok
-                }
-                Err(s) => s,
-            }
-        })
+            Err(s) => s,
+        }
     }
 }
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetIntegerStatus(
-    c: Fmi2Component,
-    kind: Fmi2StatusKind,
-    _value: *mut Fmi2Integer,
-) -> Fmi2Status {
-    unsafe { with(c, Func::GetIntegerStatus, |i| i.get_integer_status(kind)) }
-}
-
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `value` writable.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetBooleanStatus(
-    c: Fmi2Component,
-    kind: Fmi2StatusKind,
-    value: *mut Fmi2Boolean,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::GetBooleanStatus, |i| {
-            if value.is_null() {
-                return i.null_argument(Func::GetBooleanStatus, "value");
-            }
-            match i.get_boolean_status(kind) {
-                Ok(b) => {
-                    *value = Fmi2Boolean::from(b);
-                    Status::Ok
-                }
-                Err(s) => s,
-            }
-        })
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2GetIntegerStatus(
+        c: Fmi2Component,
+        kind: Fmi2StatusKind,
+        _value: *mut Fmi2Integer,
+    ) instance |i, _f| {
+        i.get_integer_status(kind)
     }
 }
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetStringStatus(
-    c: Fmi2Component,
-    kind: Fmi2StatusKind,
-    _value: *mut Fmi2String,
-) -> Fmi2Status {
-    unsafe { with(c, Func::GetStringStatus, |i| i.get_string_status(kind)) }
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `value` writable.
+    fn fmi2GetBooleanStatus(
+        c: Fmi2Component,
+        kind: Fmi2StatusKind,
+        value: *mut Fmi2Boolean,
+    ) instance |i, f| {
+        if value.is_null() {
+            return i.null_argument(f, "value");
+        }
+        match i.get_boolean_status(kind) {
+            Ok(b) => {
+                *value = to_c_boolean(b);
+                Status::Ok
+            }
+            Err(s) => s,
+        }
+    }
+}
+
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2GetStringStatus(
+        c: Fmi2Component,
+        kind: Fmi2StatusKind,
+        _value: *mut Fmi2String,
+    ) instance |i, _f| {
+        i.get_string_status(kind)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fmi2::FMI2_CO_SIMULATION;
-
-    use std::sync::Mutex;
-
-    #[derive(Default)]
-    struct Collect(Mutex<Vec<(Status, String)>>);
-
-    impl Logger for Collect {
-        fn log(&self, status: Status, _category: &str, message: &str) {
-            self.0.lock().unwrap().push((status, message.to_string()));
-        }
-    }
+    use crate::fmi2::{Collect, FMI2_CO_SIMULATION};
 
     fn component() -> (Component, Arc<Collect>) {
         let log = Arc::new(Collect::default());
@@ -960,7 +909,7 @@ mod tests {
         let (comp, log) = component();
         let s = guarded(&comp, Func::DoStep, |_| panic!("deliberate test panic"));
         assert_eq!(s, Status::Fatal);
-        let (status, msg) = log.0.lock().unwrap().last().cloned().unwrap();
+        let (status, msg) = log.last();
         assert_eq!(status, Status::Fatal);
         assert!(
             msg.contains("fmi2DoStep") && msg.contains("deliberate test panic"),
@@ -983,7 +932,7 @@ mod tests {
             guarded(&comp, Func::DoStep, |g| g.inst.reset())
         });
         assert_eq!(s, Status::Error);
-        let msg = log.0.lock().unwrap().last().cloned().unwrap().1;
+        let msg = log.last().1;
         assert!(
             msg.starts_with("fmi2DoStep: refused: another call"),
             "{msg}"

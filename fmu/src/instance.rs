@@ -1,12 +1,12 @@
 //! One FMU instance, in safe Rust: the FMI 2.0 lifecycle, the communication step, the
-//! status queries and the FMU states, over an [`InstanceState`] and the log.
+//! status queries and the FMU states, over an `InstanceState` and the log.
 //!
 //! Every public method is one fmi2 function with C types already turned into Rust ones. It
 //! first checks the state machine ([`Func::allowed`]), then its arguments; any refusal is
 //! logged as `"<fmi2Function>: <variable> = <value> rejected: <rule>"` and answered with
 //! [`Status::Error`], after which the instance is in [`State::Error`] (as the standard has
 //! it: only reading values, restoring a saved FMU state, `fmi2Reset` and `fmi2FreeInstance`
-//! remain). Values by value reference are [`crate::values`]; the model is
+//! remain). Values by value reference are `crate::values`; the model is
 //! [`inscoast::sim::Simulation`].
 
 use std::sync::Arc;

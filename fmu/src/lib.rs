@@ -4,8 +4,8 @@
 //! The crate holds no physics. [`ffi`] is the fmi2 C API and the only unsafe code; it turns
 //! C pointers into Rust references and slices and calls an [`Instance`], which enforces the
 //! FMI state machine ([`machine`]) and logs. [`fmi2`] is the FMI vocabulary (C types,
-//! statuses, the logger), where every C integer is converted; [`values`] reads and writes
-//! values by value reference, checked against the variable table; [`saved`] is what an
+//! statuses, the logger), where every C integer is converted; `values` reads and writes
+//! values by value reference, checked against the variable table; `saved` is what an
 //! instance's state holds and [`snapshot`] its byte form. The dependencies run one way:
 //! `ffi` → `instance` → `values`, `snapshot` → `saved` → `machine`, `fmi2`. The built
 //! `cdylib` (`libinscoast_fmu.so`) is packaged as `binaries/linux64/InsCoast.so` by

@@ -142,8 +142,57 @@ pub enum Func {
 }
 
 impl Func {
+    /// Every function, in declaration order.
+    pub const ALL: [Func; 31] = [
+        Func::SetDebugLogging,
+        Func::FreeInstance,
+        Func::SetupExperiment,
+        Func::EnterInitializationMode,
+        Func::ExitInitializationMode,
+        Func::Terminate,
+        Func::Reset,
+        Func::GetReal,
+        Func::GetInteger,
+        Func::GetBoolean,
+        Func::GetString,
+        Func::SetReal,
+        Func::SetInteger,
+        Func::SetBoolean,
+        Func::SetString,
+        Func::GetFMUstate,
+        Func::SetFMUstate,
+        Func::FreeFMUstate,
+        Func::SerializedFMUstateSize,
+        Func::SerializeFMUstate,
+        Func::DeSerializeFMUstate,
+        Func::GetDirectionalDerivative,
+        Func::SetRealInputDerivatives,
+        Func::GetRealOutputDerivatives,
+        Func::DoStep,
+        Func::CancelStep,
+        Func::GetStatus,
+        Func::GetRealStatus,
+        Func::GetIntegerStatus,
+        Func::GetBooleanStatus,
+        Func::GetStringStatus,
+    ];
+
+    /// The function whose C name is `name`, at compile time, so that an export names itself
+    /// once (`Func::of_export(stringify!(fmi2DoStep))`); a name that is none of them does not
+    /// compile.
+    pub const fn of_export(name: &str) -> Func {
+        let mut k = 0;
+        while k < Func::ALL.len() {
+            if same(Func::ALL[k].name().as_bytes(), name.as_bytes()) {
+                return Func::ALL[k];
+            }
+            k += 1;
+        }
+        panic!("not the C name of an fmi2 function that takes an instance");
+    }
+
     /// The C name, which starts every log message about the call.
-    pub fn name(self) -> &'static str {
+    pub const fn name(self) -> &'static str {
         match self {
             Func::SetDebugLogging => "fmi2SetDebugLogging",
             Func::FreeInstance => "fmi2FreeInstance",
@@ -215,6 +264,21 @@ impl Func {
     }
 }
 
+/// Byte-wise equality, usable in a `const fn`.
+const fn same(a: &[u8], b: &[u8]) -> bool {
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < a.len() {
+        if a[i] != b[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -241,6 +305,21 @@ mod tests {
             assert!(!f.allowed().contains(State::Error), "{}", f.name());
             assert!(f.allowed().contains(State::StepComplete), "{}", f.name());
             assert!(f.allowed().contains(State::Terminated), "{}", f.name());
+        }
+    }
+
+    #[test]
+    fn every_function_is_found_by_its_c_name_and_only_by_it() {
+        for (k, f) in Func::ALL.iter().enumerate() {
+            assert_eq!(Func::of_export(f.name()), *f);
+            assert!(f.name().starts_with("fmi2"), "{}", f.name());
+            assert!(
+                Func::ALL[..k]
+                    .iter()
+                    .all(|g| g.name() != f.name() && g != f),
+                "{} twice",
+                f.name()
+            );
         }
     }
 

@@ -1,7 +1,7 @@
 //! FMU states (fmi2GetFMUstate) and their byte form (fmi2SerializeFMUstate): the one
-//! envelope and checksum around a [`Saved`].
+//! envelope and checksum around a `Saved`.
 //!
-//! A [`Snapshot`] is a copy of the instance's [`InstanceState`]. The byte form is
+//! A [`Snapshot`] is a copy of the instance's `InstanceState`. The byte form is
 //!
 //! ```text
 //! magic "INSCOAST-FMUSTATE-3" | body length u64 LE | CRC-32 of body u32 LE | body
@@ -11,7 +11,7 @@
 //! postcard is a compact binary serde format that writes every f64 as its 8 bytes, so a
 //! state reads back bit for bit, NaN and infinities included. Decoding checks the length,
 //! the checksum, that the body is read exactly to its end, and then everything
-//! [`Saved::into_state`] checks (GUID, state, times against the model's sample count, every
+//! `Saved::into_state` checks (GUID, state, times against the model's sample count, every
 //! value against the table), so a corrupted, truncated or foreign blob is refused with a
 //! reason and never half-restored.
 
