@@ -169,6 +169,27 @@ pub const LOG_CATEGORIES: [&str; 10] = [
     "logAll",
 ];
 
+/// fmi2SetDebugLogging's categories: whether they ask for the progress messages (`logEvents`,
+/// `logAll`, or none named, which means all), or why they are refused.
+pub fn events_wanted(categories: &[Option<&str>]) -> Result<bool, String> {
+    for c in categories {
+        match c {
+            None => return Err("categories contains NULL: each must be a string".into()),
+            Some(c) if !LOG_CATEGORIES.contains(c) => {
+                return Err(format!(
+                    "category {c:?} rejected: must be one of {}",
+                    LOG_CATEGORIES.join(", ")
+                ));
+            }
+            Some(_) => {}
+        }
+    }
+    Ok(categories.is_empty()
+        || categories
+            .iter()
+            .any(|c| matches!(c, Some("logEvents" | "logAll"))))
+}
+
 /// A [`Logger`] that keeps every message, for the crate's unit tests.
 #[cfg(test)]
 #[derive(Default)]

@@ -16,7 +16,7 @@ use model_description::{Kind, Value};
 use crate::Outcome;
 pub use crate::fmi2::FMI2_CO_SIMULATION;
 use crate::fmi2::{
-    Fmi2Boolean, Fmi2StatusKind, Fmi2Type, LOG_CATEGORIES, Logger, Status, StatusKind,
+    Fmi2Boolean, Fmi2StatusKind, Fmi2Type, Logger, Status, StatusKind, events_wanted,
     strict_boolean, to_c_boolean,
 };
 use crate::machine::{Func, State};
@@ -205,22 +205,7 @@ impl Instance {
     /// fmi2SetDebugLogging.
     pub fn set_debug_logging(&mut self, logging_on: bool, categories: &[Option<&str>]) -> Status {
         self.run(Func::SetDebugLogging, |s| {
-            for c in categories {
-                match c {
-                    None => return Err("categories contains NULL: each must be a string".into()),
-                    Some(c) if !LOG_CATEGORIES.contains(c) => {
-                        return Err(format!(
-                            "category {c:?} rejected: must be one of {}",
-                            LOG_CATEGORIES.join(", ")
-                        ));
-                    }
-                    Some(_) => {}
-                }
-            }
-            let events = categories.is_empty()
-                || categories
-                    .iter()
-                    .any(|c| matches!(c, Some("logEvents" | "logAll")));
+            let events = events_wanted(categories)?;
             s.events_on = logging_on && events;
             Ok(())
         })
@@ -348,20 +333,7 @@ impl Instance {
             }
             sim.set_inputs(&core.inputs);
             sim.advance_to(end - start).map_err(|e| e.to_string())?;
-            // The outputs are derived when read; their cheap precondition, a finite INS
-            // state, is checked after every step, so a step that left f64 is refused here.
-            let ins = sim.run().ins();
-            let finite = [ins.lat_rad, ins.lon_rad, ins.height_m]
-                .iter()
-                .chain(ins.vel_ned_mps.iter())
-                .chain(ins.q_nb.coords.iter())
-                .all(|x| x.is_finite());
-            if !finite {
-                return Err(format!(
-                    "outputs pos_err_*_m, vel_err_*_mps and att_err_*_deg rejected at t = {end} s: the INS state must be finite; the model left the range it can represent ({})",
-                    values::likely_culprit(&core.params)
-                ));
-            }
+            values::check_ins_finite(sim, &core.params, end)?;
             core.time_s = end;
             // Derived and checked on the first read, so a step nobody reads costs no more
             // than the model's samples.

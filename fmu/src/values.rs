@@ -6,6 +6,8 @@
 
 use std::sync::OnceLock;
 
+use inscoast::sim::Simulation;
+
 use model_description::{
     Causality, Kind, OUTPUT_COUNT, Outputs, Parameters, VARIABLES, Value, Variability, Variable,
 };
@@ -131,10 +133,30 @@ fn check_outputs(o: &[Value; OUTPUT_COUNT], deferred: bool, p: &Parameters) -> O
 
 /// The advice that ends a message about outputs that left f64: the parameter most likely
 /// to blame.
-pub(crate) fn likely_culprit(p: &Parameters) -> String {
+fn likely_culprit(p: &Parameters) -> String {
     match p.likely_culprit() {
         Some(c) => format!("likely parameter: {c}"),
         None => "with the default parameters: shorten the coast".to_string(),
+    }
+}
+
+/// After a step: the outputs are derived when read, and their cheap precondition, a finite
+/// INS state, is checked after every step, so a step that left f64 is refused at once
+/// (`end_s` is the step's end, for the message).
+pub(crate) fn check_ins_finite(sim: &Simulation, p: &Parameters, end_s: f64) -> Outcome {
+    let ins = sim.run().ins();
+    let finite = [ins.lat_rad, ins.lon_rad, ins.height_m]
+        .iter()
+        .chain(ins.vel_ned_mps.iter())
+        .chain(ins.q_nb.coords.iter())
+        .all(|x| x.is_finite());
+    if finite {
+        Ok(())
+    } else {
+        Err(format!(
+            "outputs pos_err_*_m, vel_err_*_mps and att_err_*_deg rejected at t = {end_s} s: the INS state must be finite; the model left the range it can represent ({})",
+            likely_culprit(p)
+        ))
     }
 }
 
