@@ -29,3 +29,30 @@ pub use machine::{Func, State};
 
 /// The result of a call body: `Err` carries the message after the function name.
 pub(crate) type Outcome<T = ()> = Result<T, String>;
+
+/// The packaged `InsCoast.fmu` that the FMU tests and the verification suite load (never
+/// the library linked in): `INSCOAST_FMU` if set (`cargo xtask test` sets it), else
+/// `fmu/InsCoast.fmu` in cargo's target directory (`CARGO_TARGET_DIR`, relative to the
+/// workspace root, or the workspace's `target`), where `cargo xtask fmu` writes it. `Err`
+/// says how to make it when it is missing.
+pub fn packaged_fmu_path() -> Result<std::path::PathBuf, String> {
+    use std::path::{Path, PathBuf};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap_or(Path::new(".."));
+    let path = match std::env::var_os("INSCOAST_FMU") {
+        Some(p) => PathBuf::from(p),
+        None => std::env::var_os("CARGO_TARGET_DIR")
+            .map_or_else(|| root.join("target"), |d| root.join(d))
+            .join("fmu")
+            .join("InsCoast.fmu"),
+    };
+    if path.is_file() {
+        Ok(path)
+    } else {
+        Err(format!(
+            "the packaged FMU {} is missing: build it with `cargo xtask fmu` (`cargo xtask test` builds it before the tests), or set INSCOAST_FMU to its path",
+            path.display()
+        ))
+    }
+}

@@ -10,33 +10,28 @@
 
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common};
+use fmi::traits::FmiImport;
 use inscoast::sim::Simulation;
 use inscoast::stats::{fit_line, jarque_bera};
 use inscoast::{Parameters, Value};
 use inscoast_verification::{ALPHA_FMU, Verdict};
 use model_description::Kind;
-use std::path::PathBuf;
 
 const PART: f64 = ALPHA_FMU / 4.0;
 
-fn fmu_path() -> PathBuf {
-    std::env::var_os("INSCOAST_FMU")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/fmu/InsCoast.fmu")
-        })
-}
-
+/// The packaged FMU (where [`inscoast_fmu::packaged_fmu_path`] finds it), unzipped by the
+/// `fmi` crate; refuses a package older than the variable table.
 fn import() -> Fmi2Import {
-    let path = fmu_path();
-    assert!(
-        path.is_file(),
-        "the packaged FMU {} is missing: build it with `cargo xtask fmu` (`cargo xtask test` \
-         builds it before the tests), or set INSCOAST_FMU to its path",
+    let path = inscoast_fmu::packaged_fmu_path().unwrap_or_else(|e| panic!("{e}"));
+    let import: Fmi2Import = fmi::import::from_path(&path)
+        .unwrap_or_else(|e| panic!("the fmi crate cannot import {}: {e}", path.display()));
+    assert_eq!(
+        import.model_description().guid,
+        model_description::guid(),
+        "{} is stale (its GUID is not the table's): run `cargo xtask fmu`",
         path.display()
     );
-    fmi::import::from_path(&path)
-        .unwrap_or_else(|e| panic!("the fmi crate cannot import {}: {e}", path.display()))
+    import
 }
 
 /// Every Table 1 / Table 2 magnitude, to switch all sources but one off through parameters

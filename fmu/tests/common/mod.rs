@@ -8,7 +8,6 @@
 #![allow(dead_code)]
 
 use std::ffi::{CString, c_void};
-use std::path::PathBuf;
 use std::sync::{Mutex, OnceLock};
 
 use fmi::fmi2::binding::{self, Fmi2Binding};
@@ -18,25 +17,10 @@ use fmi::traits::FmiImport;
 use inscoast::sim::Simulation;
 use model_description::{Causality, Kind, Outputs, Parameters, VARIABLES, Value};
 
-/// The FMU under test: `INSCOAST_FMU` (set by `cargo xtask test`) or `target/fmu/InsCoast.fmu`.
-pub fn fmu_path() -> PathBuf {
-    let p = std::env::var_os("INSCOAST_FMU")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/fmu/InsCoast.fmu")
-        });
-    assert!(
-        p.exists(),
-        "{} is missing: run `cargo xtask fmu` first (these tests load the packaged FMU, not the library)",
-        p.display()
-    );
-    p
-}
-
 /// The packaged FMU, unzipped by the `fmi` crate; refuses a package older than the table.
 pub fn import() -> Fmi2Import {
     install_logger();
-    let path = fmu_path();
+    let path = inscoast_fmu::packaged_fmu_path().unwrap_or_else(|e| panic!("{e}"));
     let import: Fmi2Import = fmi::import::from_path(&path)
         .unwrap_or_else(|e| panic!("the fmi crate cannot import {}: {e}", path.display()));
     assert_eq!(
