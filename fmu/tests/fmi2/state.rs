@@ -2,9 +2,7 @@
 //! bit-identically (random-number streams included), a corrupted or truncated blob is
 //! refused with fmi2Error and a message, and fmi2Reset gives a fresh run.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
 use fmi::traits::FmiStatus;
 

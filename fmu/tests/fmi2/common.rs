@@ -3,10 +3,6 @@
 //! in-process reference model, and raw fmi2 calls for what the `fmi` crate cannot express
 //! (NULL pointers, wrong GUIDs, unsupported functions).
 
-// Calls the FMU through its C API.
-#![allow(unsafe_code)]
-#![allow(dead_code)]
-
 use std::ffi::{CString, c_void};
 use std::sync::{Mutex, OnceLock};
 

@@ -2,9 +2,7 @@
 //! seed, with inputs and a moving truth, for several instances at once (interleaved and on
 //! several threads), and whatever the communication step size.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use fmi::fmi2::instance::{CoSimulation, Common};
 use inscoast::sim::Simulation;
 use model_description::{Causality, Inputs, Parameters, VARIABLES};

@@ -1,8 +1,6 @@
 //! The packaged binary exports exactly the FMI 2.0 Co-Simulation API: the 25 common and 9
 //! co-simulation functions, nothing more, nothing less (read with `nm -D --defined-only`).
 
-mod common;
-
 use std::collections::BTreeSet;
 use std::process::Command;
 
@@ -48,7 +46,7 @@ const FMI2_CS_API: [&str; 34] = [
 
 #[test]
 fn exported_symbols_are_exactly_the_fmi2_api() {
-    let import = common::import();
+    let import = crate::common::import();
     let so = import
         .archive_path()
         .join("binaries")

@@ -3,14 +3,9 @@
 //! nothing mutable); one instance called from a second thread while a call runs refuses
 //! that call with fmi2Error and is not corrupted by it.
 
-// Calls the FMU through its C API.
-#![allow(unsafe_code)]
-
-mod common;
-
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use common::*;
+use crate::common::*;
 
 /// Seeds 1..=4, 20 s in 0.05 s steps; every output's bits at the end.
 fn run(seed: i32) -> Vec<u64> {

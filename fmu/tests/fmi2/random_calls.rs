@@ -11,15 +11,10 @@
 //! `INSCOAST_RANDOM_SEQUENCES` sets the number of sequences (default 3000; the README
 //! reports a long run).
 
-// Calls the FMU through its C API.
-#![allow(unsafe_code)]
-
-mod common;
-
 use std::ffi::CString;
 use std::ptr::{null, null_mut};
 
-use common::*;
+use crate::common::*;
 use fmi::fmi2::binding;
 use model_description::{Kind, VARIABLES};
 use rand::rngs::SmallRng;

@@ -4,14 +4,9 @@
 //! state, the declared minima, and times too large to advance. Each is refused with a
 //! message naming the variable, the value and the rule, or runs to finite outputs.
 
-// Calls the FMU through its C API.
-#![allow(unsafe_code)]
-
-mod common;
-
 use std::time::Instant;
 
-use common::*;
+use crate::common::*;
 use fmi::fmi2::binding;
 use model_description::{Bound, by_name};
 

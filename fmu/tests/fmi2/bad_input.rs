@@ -2,15 +2,10 @@
 //! fmi2Instantiate) and a logged message naming the function, the variable or argument and
 //! the rule; none crashes the host (this test process). Each case uses its own instance.
 
-// Calls the FMU through its C API.
-#![allow(unsafe_code)]
-
-mod common;
-
 use std::ffi::CString;
 use std::ptr::{null, null_mut};
 
-use common::*;
+use crate::common::*;
 use fmi::fmi2::binding;
 use fmi::fmi2::instance::{CoSimulation, Common};
 use fmi::traits::FmiImport;
