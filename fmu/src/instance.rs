@@ -25,7 +25,7 @@ use crate::snapshot::{self, Snapshot};
 use crate::values;
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;
 
 /// The most IMU samples one fmi2DoStep performs (10⁷: about 12 s of work, 28 h of model
 /// time at 100 Hz): a call must return in bounded time, so a longer step is refused with

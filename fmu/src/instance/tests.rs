@@ -9,7 +9,8 @@ fn vr(name: &str) -> u32 {
     model_description::by_name(name).unwrap().value_reference
 }
 
-fn new() -> (Instance, Arc<Collect>) {
+/// An instance named "t" with the right GUID, logging to a collector.
+pub(crate) fn new() -> (Instance, Arc<Collect>) {
     let log = Arc::new(Collect::default());
     let guid = model_description::guid();
     let i = Instance::instantiate(
