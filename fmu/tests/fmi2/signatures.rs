@@ -78,5 +78,7 @@ fn the_callback_struct_has_the_headers_layout() {
         offset_of!(Own, component_environment),
         offset_of!(Theirs, componentEnvironment)
     );
-    assert_eq!(CHECKED, 34);
+    // One check above per export: the functions that take an instance, plus
+    // fmi2GetTypesPlatform, fmi2GetVersion and fmi2Instantiate.
+    assert_eq!(CHECKED, inscoast_fmu::Func::ALL.len() + 3);
 }
