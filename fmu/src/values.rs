@@ -143,6 +143,7 @@ fn likely_culprit(p: &Parameters) -> String {
 /// After a step: the outputs are derived when read, and their cheap precondition, a finite
 /// INS state, is checked after every step, so a step that left f64 is refused at once
 /// (`end_s` is the step's end, for the message).
+#[inline]
 pub(crate) fn check_ins_finite(sim: &Simulation, p: &Parameters, end_s: f64) -> Outcome {
     let ins = sim.run().ins();
     let finite = [ins.lat_rad, ins.lon_rad, ins.height_m]
@@ -153,11 +154,16 @@ pub(crate) fn check_ins_finite(sim: &Simulation, p: &Parameters, end_s: f64) -> 
     if finite {
         Ok(())
     } else {
-        Err(format!(
-            "outputs pos_err_*_m, vel_err_*_mps and att_err_*_deg rejected at t = {end_s} s: the INS state must be finite; the model left the range it can represent ({})",
-            likely_culprit(p)
-        ))
+        Err(ins_not_finite(p, end_s))
     }
+}
+
+#[cold]
+fn ins_not_finite(p: &Parameters, end_s: f64) -> String {
+    format!(
+        "outputs pos_err_*_m, vel_err_*_mps and att_err_*_deg rejected at t = {end_s} s: the INS state must be finite; the model left the range it can represent ({})",
+        likely_culprit(p)
+    )
 }
 
 /// The outputs now; with `deferred`, the deferred ones too (evaluated on their first read
@@ -270,6 +276,7 @@ pub(crate) fn set<T: Copy + std::fmt::Display>(
 }
 
 /// fmi2Get*: the values of `vrs` into `out`, each converted to its C type.
+#[inline]
 pub(crate) fn get<T>(
     st: &mut InstanceState,
     kind: Kind,

@@ -168,6 +168,7 @@ fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
 ///
 /// # Safety
 /// `c` must be NULL or a component returned by [`fmi2Instantiate`] and not yet freed.
+#[inline]
 pub(super) unsafe fn with(
     c: Fmi2Component,
     f: Func,
@@ -180,6 +181,7 @@ pub(super) unsafe fn with(
 ///
 /// # Safety
 /// As [`with`].
+#[inline]
 pub(super) unsafe fn with_states(
     c: Fmi2Component,
     f: Func,
@@ -196,6 +198,7 @@ pub(super) unsafe fn with_states(
 
 /// The panic guard around one call on a component: busy flag, catch_unwind, and on a panic
 /// the instance marked Fatal (so it refuses whatever follows).
+#[inline]
 fn guarded(comp: &Component, f: Func, body: impl FnOnce(&mut Guarded) -> Status) -> Status {
     if comp.busy.swap(true, Ordering::Acquire) {
         let _ = catch_unwind(AssertUnwindSafe(|| {
