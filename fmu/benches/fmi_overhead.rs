@@ -17,18 +17,9 @@ use model_description::{Causality, Kind, Parameters, VARIABLES};
 const STEPS: usize = 2000;
 const H_S: f64 = 0.01;
 
+/// The packaged FMU; a missing package stops the bench with how to make it.
 fn fmu_path() -> PathBuf {
-    let p = std::env::var_os("INSCOAST_FMU")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/fmu/InsCoast.fmu")
-        });
-    assert!(
-        p.exists(),
-        "{} is missing: run `cargo xtask fmu` first (the bench loads the packaged FMU)",
-        p.display()
-    );
-    p
+    inscoast_fmu::packaged_fmu_path().unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn outputs(kind: Kind) -> Vec<u32> {

@@ -88,21 +88,8 @@ fn lookup(kind: Kind, vr: u32) -> Option<Row> {
     index[kind as usize].get(vr as usize).copied().flatten()
 }
 
-/// The FMI type name of a variable kind, as messages show it. The crate's one place that
-/// turns a kind into text.
-pub(crate) fn kind_name(kind: Kind) -> &'static str {
-    match kind {
-        Kind::Real => "Real",
-        Kind::Integer => "Integer",
-        Kind::Boolean => "Boolean",
-    }
-}
-
 fn no_variable(kind: Kind, vr: u32) -> String {
-    format!(
-        "value reference {vr} rejected: no {} variable has it (see modelDescription.xml)",
-        kind_name(kind)
-    )
+    format!("value reference {vr} rejected: no {kind} variable has it (see modelDescription.xml)")
 }
 
 /// When the outputs are derived (on the first read after a step; the deferred ones on the
