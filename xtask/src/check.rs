@@ -32,56 +32,113 @@ const REQUIREMENTS: &[&str] = &[
 pub fn test() -> Result<()> {
     let mut clock = Clock::default();
     preflight()?;
-    let venv = clock.time("python venv (masters, libclang wheel)", venv)?;
-    let bindgen = bindgen_env(&venv)?;
     clock.time("cargo fmt --check", || {
         run(
             "cargo fmt --all --check",
             cargo().args(["fmt", "--all", "--check"]),
         )
     })?;
-    // In the release profile: the build scripts and proc macros it compiles are the ones the
-    // release build and the tests below reuse, instead of a second, debug set. The code has
-    // no `cfg(debug_assertions)`, so the lints see the same code either way.
-    clock.time("cargo clippy (release check of every target)", || {
-        run(
-            "cargo clippy --workspace --all-targets --release -- -D warnings",
-            cargo()
-                .args([
-                    "clippy",
-                    "--workspace",
-                    "--all-targets",
-                    "--release",
-                    "--",
-                    "-D",
-                    "warnings",
-                ])
-                .envs(bindgen.iter().map(|(k, v)| (k, v))),
-        )
-    })?;
+    // pip mostly waits on downloads and disk, the FMU build on the CPU: the venv is made on a
+    // thread of its own while the FMU builds, and joined before anything needs libclang.
+    let venv_started = std::time::Instant::now();
+    let venv_job = std::thread::spawn(move || {
+        let r = venv();
+        (r, venv_started.elapsed().as_secs_f64())
+    });
     let fmu = clock.time(
-        "cargo xtask fmu (release build, package, self-check)",
+        "cargo xtask fmu (release build, package, self-check; venv alongside)",
         package::fmu,
+    );
+    let (venv, venv_s) = venv_job
+        .join()
+        .map_err(|_| anyhow!("the venv thread panicked"))?;
+    clock.overlapped(
+        "python venv (masters, libclang wheel), alongside the FMU build",
+        venv_s,
+    );
+    let (fmu, venv) = (fmu?, venv?);
+    let mut env = bindgen_env(&venv)?;
+    env.extend(clippy_env()?);
+    // One build of every target (lib, bins, tests, benches, examples) with clippy as the
+    // workspace's compiler driver: the lints of `cargo clippy --all-targets -D warnings`, and
+    // the code the tests then run, from one compilation instead of a check and a build.
+    clock.time(
+        "cargo test --workspace --release --all-targets --no-run (build, clippy -D warnings)",
+        || {
+            run(
+                "cargo test --workspace --release --all-targets --no-run, linted by clippy -D warnings",
+                cargo()
+                    .args(["test", "--workspace", "--release", "--all-targets", "--no-run"])
+                    .env("INSCOAST_FMU", &fmu)
+                    .envs(env.iter().map(|(k, v)| (k, v))),
+            )
+        },
     )?;
     // Release profile: the FMU package was just built with it, so the tests reuse every
-    // compiled dependency instead of building the tree a second time.
-    clock.time("cargo test --workspace --release (build and run)", || {
+    // compiled dependency instead of building the tree a second time; the same environment
+    // keeps the build above fresh.
+    clock.time("cargo test --workspace --release (run)", || {
         run(
             "cargo test --workspace --release",
             cargo()
                 .args(["test", "--workspace", "--release"])
                 .env("INSCOAST_FMU", &fmu)
-                .envs(bindgen.iter().map(|(k, v)| (k, v))),
+                .envs(env.iter().map(|(k, v)| (k, v))),
         )
     })?;
     external(&fmu, &venv, &mut clock)
 }
 
+/// The environment under which cargo compiles the workspace's own crates with clippy's
+/// driver, as `cargo clippy` does (`RUSTC_WORKSPACE_WRAPPER`, lint arguments in
+/// `CLIPPY_ARGS` separated by `__CLIPPY_HACKERY__`), so a build lints as it compiles;
+/// dependencies still go to plain rustc. The driver is the one beside the cargo running us.
+fn clippy_env() -> Result<Vec<(String, String)>> {
+    let beside = std::env::var_os("CARGO")
+        .map(PathBuf::from)
+        .and_then(|c| c.parent().map(|d| d.join("clippy-driver")))
+        .filter(|p| p.exists());
+    let driver = match beside {
+        Some(p) => p,
+        None => {
+            let o = capture(Command::new("rustup").args(["which", "clippy-driver"]))
+                .context("clippy-driver not found beside cargo, and rustup cannot be asked")?;
+            if !o.status.success() {
+                return Err(anyhow!(
+                    "clippy-driver not found (rustup component add clippy):\n{}",
+                    text(&o)
+                ));
+            }
+            PathBuf::from(String::from_utf8_lossy(&o.stdout).trim())
+        }
+    };
+    Ok(vec![
+        (
+            "RUSTC_WORKSPACE_WRAPPER".to_string(),
+            driver.display().to_string(),
+        ),
+        (
+            "CLIPPY_ARGS".to_string(),
+            "-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__".to_string(),
+        ),
+    ])
+}
+
 /// Wall time of each step of `cargo xtask test`, printed as a table at the end: where the
 /// test command spends its time on this machine.
-#[derive(Default)]
 pub(crate) struct Clock {
-    steps: Vec<(String, f64)>,
+    start: std::time::Instant,
+    /// Step, seconds, and whether it ran alongside another step (not in the total).
+    steps: Vec<(String, f64, bool)>,
+}
+
+impl Default for Clock {
+    fn default() -> Self {
+        Clock {
+            start: std::time::Instant::now(),
+            steps: Vec::new(),
+        }
+    }
 }
 
 impl Clock {
@@ -89,18 +146,23 @@ impl Clock {
         let start = std::time::Instant::now();
         let r = f();
         self.steps
-            .push((step.to_string(), start.elapsed().as_secs_f64()));
+            .push((step.to_string(), start.elapsed().as_secs_f64(), false));
         r
     }
 
+    /// A step that ran alongside the others: listed, but its time is inside theirs.
+    pub(crate) fn overlapped(&mut self, step: &str, seconds: f64) {
+        self.steps.push((format!("({step})"), seconds, true));
+    }
+
     pub(crate) fn report(&self) {
-        let total: f64 = self.steps.iter().map(|(_, s)| s).sum();
-        println!("\nxtask test: wall time per step");
+        println!("\nxtask test: wall time per step (a step in brackets ran alongside the others)");
         println!("| step | s |\n|---|---|");
-        for (step, s) in &self.steps {
+        for (step, s, _) in &self.steps {
             println!("| {step} | {s:.1} |");
         }
-        println!("| total | {total:.1} |");
+        let total = self.start.elapsed().as_secs_f64();
+        println!("| total (wall) | {total:.1} |");
     }
 }
 
