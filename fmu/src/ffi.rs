@@ -1,8 +1,13 @@
 //! The fmi2 C API: the 25 common and 9 co-simulation functions of FMI 2.0, and the only
-//! `unsafe` code of the FMU.
+//! `unsafe` code of the FMU. The file is long because it is one flat list of the 34 exports,
+//! each a few lines that turn C arguments into Rust ones; the FMI logic is in
+//! [`Instance`], the C types in [`crate::fmi2`], and what every export stands on (the
+//! component, its busy flag and live states, the panic guard, pointer conversions) in
+//! `guard`.
 //!
-//! Each function converts its C arguments (NULL pointers become `None` or a refusal, arrays
-//! become slices, `fmi2Boolean` a `bool`), runs the matching [`Instance`] method inside
+//! Each export names its function once (`export!`, as Reference-FMUs' `BEGIN_FUNCTION`),
+//! converts its C arguments (NULL pointers become `None` or a refusal, arrays become
+//! slices, `fmi2Boolean` a `bool`), runs the matching [`Instance`] method inside
 //! [`std::panic::catch_unwind`] and converts the status back. A panic never crosses the
 //! boundary: it becomes `fmi2Fatal` with a logged message, and the instance stays unusable.
 //!
@@ -13,309 +18,68 @@
 
 #![allow(non_snake_case)]
 
-use std::cell::UnsafeCell;
-use std::collections::HashSet;
-use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
+mod guard;
+
+use std::ffi::c_char;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr::null_mut;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 
-use crate::instance::{Instance, Logger, Status};
+pub use crate::fmi2::Fmi2CallbackFunctions;
+use crate::fmi2::{
+    Fmi2Boolean, Fmi2Byte, Fmi2Component, Fmi2FmuState, Fmi2Integer, Fmi2Real, Fmi2Status,
+    Fmi2StatusKind, Fmi2String, Fmi2Type, Fmi2ValueReference, Logger, Status, flag, to_c_boolean,
+};
+use crate::instance::Instance;
 use crate::machine::Func;
-use crate::snapshot::Snapshot;
-
-pub type Fmi2Component = *mut c_void;
-pub type Fmi2ComponentEnvironment = *mut c_void;
-pub type Fmi2FmuState = *mut c_void;
-pub type Fmi2Status = c_uint;
-pub type Fmi2Boolean = c_int;
-/// fmi2Type and fmi2StatusKind are C enums: `unsigned int` as the headers' binding has them.
-pub type Fmi2Type = c_uint;
-pub type Fmi2StatusKind = c_uint;
-pub type Fmi2ValueReference = c_uint;
-pub type Fmi2Real = f64;
-pub type Fmi2Integer = c_int;
-pub type Fmi2String = *const c_char;
-pub type Fmi2Byte = c_char;
-
-/// `fmi2CallbackLogger`: `message` is a printf format, hence variadic.
-pub type Fmi2CallbackLogger = unsafe extern "C" fn(
-    Fmi2ComponentEnvironment,
-    Fmi2String,
-    Fmi2Status,
-    Fmi2String,
-    Fmi2String,
-    ...
-);
-
-/// `fmi2CallbackFunctions`. The memory functions are not used
-/// (`canNotUseMemoryManagementFunctions = true`).
-#[repr(C)]
-pub struct Fmi2CallbackFunctions {
-    pub logger: Option<Fmi2CallbackLogger>,
-    pub allocate_memory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
-    pub free_memory: Option<unsafe extern "C" fn(*mut c_void)>,
-    pub step_finished: Option<unsafe extern "C" fn(Fmi2ComponentEnvironment, Fmi2Status)>,
-    pub component_environment: Fmi2ComponentEnvironment,
-}
-
-/// Makes `text` safe as a printf format: `%` doubled, so the master's `vsnprintf` prints the
-/// text as it is (and a logger that ignores the format still shows it readably).
-pub fn printf_escape(text: &str) -> String {
-    text.replace('%', "%%")
-}
-
-/// A C string of `text`; interior NULs, which C cannot carry, are dropped.
-fn c_text(text: &str) -> CString {
-    CString::new(text.replace('\0', "")).unwrap_or_default()
-}
-
-/// The master's logger callback, with the instance name it is called with.
-struct CLogger {
-    func: Fmi2CallbackLogger,
-    env: Fmi2ComponentEnvironment,
-    name: CString,
-}
-
-// SAFETY: FMI 2.0 requires the callbacks and the component environment to stay valid and
-// callable from whichever thread calls the instance until fmi2FreeInstance; the logger
-// keeps no state of its own.
-unsafe impl Send for CLogger {}
-unsafe impl Sync for CLogger {}
-
-impl Logger for CLogger {
-    fn log(&self, status: Status, category: &str, message: &str) {
-        let category = c_text(category);
-        let message = c_text(&printf_escape(message));
-        // SAFETY: a valid callback (checked non-NULL at instantiation) given valid C strings
-        // that outlive the call; the format contains no conversion, so no variadic argument.
-        unsafe {
-            (self.func)(
-                self.env,
-                self.name.as_ptr(),
-                status as Fmi2Status,
-                category.as_ptr(),
-                message.as_ptr(),
-            )
-        }
-    }
-}
-
-/// What an `fmi2Component` points to.
-struct Component {
-    /// The same logger the instance has, usable while the instance is busy.
-    logger: Arc<dyn Logger>,
-    /// Set while a call runs on `inner`.
-    busy: AtomicBool,
-    inner: UnsafeCell<Guarded>,
-}
-
-/// The part of a component only one call at a time may touch.
-struct Guarded {
-    inst: Instance,
-    /// Every `fmi2FMUstate` this instance handed out and that is not freed yet: a pointer
-    /// is dereferenced only if it is here (so a foreign or freed one is refused, not read),
-    /// and whatever is left when the instance is freed is freed with it.
-    states: HashSet<usize>,
-}
-
-/// The snapshot behind `s`, if it is a live state in `states`.
-///
-/// # Safety
-/// `states` must be a [`Guarded::states`] and the snapshot not otherwise borrowed while the
-/// result lives (the busy flag makes the call that holds it the only one).
-unsafe fn live<'a>(states: &HashSet<usize>, s: Fmi2FmuState) -> Option<&'a mut Snapshot> {
-    if states.contains(&(s as usize)) {
-        // SAFETY: every pointer in `states` came from Box::into_raw of a Snapshot and
-        // leaves the set when it is freed.
-        Some(unsafe { &mut *(s as *mut Snapshot) })
-    } else {
-        None
-    }
-}
-
-impl Guarded {
-    /// Hands a new snapshot out as an `fmi2FMUstate`.
-    fn hand_out(&mut self, snap: Snapshot) -> Fmi2FmuState {
-        let p = Box::into_raw(Box::new(snap)) as Fmi2FmuState;
-        self.states.insert(p as usize);
-        p
-    }
-
-    /// Frees a live state of this instance; `false` if `s` is not one.
-    fn free(&mut self, s: Fmi2FmuState) -> bool {
-        if self.states.remove(&(s as usize)) {
-            // SAFETY: it was in `states`: a live Box<Snapshot> of ours, now forgotten.
-            drop(unsafe { Box::from_raw(s as *mut Snapshot) });
-            true
-        } else {
-            false
-        }
-    }
-}
-
-impl Drop for Guarded {
-    fn drop(&mut self) {
-        for p in std::mem::take(&mut self.states) {
-            // SAFETY: as in `free`.
-            drop(unsafe { Box::from_raw(p as *mut Snapshot) });
-        }
-    }
-}
-
-// A component may be created on one thread and called on another: the instance must be Send.
-const _: fn() = || {
-    fn send<T: Send>() {}
-    send::<Instance>();
+use guard::{
+    CLogger, Component, answer, c_text, foreign_state, live, slice, slice_mut, text, with,
+    with_states,
 };
 
-// SAFETY: `inner` is only reached through `guarded`, which holds `busy` for the whole
-// access, so at most one thread touches the instance at a time; the logger is Sync.
-unsafe impl Sync for Component {}
-
-impl Component {
-    fn new(logger: Arc<dyn Logger>, inst: Instance) -> Self {
-        Self {
-            logger,
-            busy: AtomicBool::new(false),
-            inner: UnsafeCell::new(Guarded {
-                inst,
-                states: HashSet::new(),
-            }),
+/// Defines one export that takes an instance. The function's C name is written once: its
+/// [`Func`] (state mask and log name) is derived from that name at compile time and bound to
+/// the body's second parameter, as Reference-FMUs' `BEGIN_FUNCTION` does. `instance |i, f|`
+/// runs the body on the [`Instance`] through [`with`], `states |g, f|` on the [`Guarded`]
+/// part through [`with_states`]: NULL check, busy flag and `catch_unwind` either way.
+macro_rules! export {
+    (
+        $(#[$attr:meta])*
+        fn $name:ident($c:ident: Fmi2Component $(, $arg:ident: $ty:ty)* $(,)?)
+        instance |$i:ident, $f:ident| $body:expr
+    ) => {
+        $(#[$attr])*
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $name($c: Fmi2Component $(, $arg: $ty)*) -> Fmi2Status {
+            const FUNC: Func = Func::of_export(stringify!($name));
+            // SAFETY: the export's contract, in its doc comment.
+            unsafe {
+                with($c, FUNC, |$i| {
+                    let $f = FUNC;
+                    $body
+                })
+            }
         }
-    }
-}
-
-/// Clears the busy flag when the call ends, by return or by unwinding.
-struct Release<'a>(&'a AtomicBool);
-
-impl Drop for Release<'_> {
-    fn drop(&mut self) {
-        self.0.store(false, Ordering::Release);
-    }
-}
-
-fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
-    payload
-        .downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| payload.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "panic with a non-text payload".into())
-}
-
-/// Runs `body` on the instance behind `c`: NULL check, lock, catch_unwind, status back.
-///
-/// # Safety
-/// `c` must be NULL or a component returned by [`fmi2Instantiate`] and not yet freed.
-unsafe fn with(
-    c: Fmi2Component,
-    f: Func,
-    body: impl FnOnce(&mut Instance) -> Status,
-) -> Fmi2Status {
-    unsafe { with_states(c, f, |g| body(&mut g.inst)) }
-}
-
-/// As [`with`], for the FMU-state calls, which also need the instance's live states.
-///
-/// # Safety
-/// As [`with`].
-unsafe fn with_states(
-    c: Fmi2Component,
-    f: Func,
-    body: impl FnOnce(&mut Guarded) -> Status,
-) -> Fmi2Status {
-    if c.is_null() {
-        // No instance, so no logger to report to.
-        return Status::Error as Fmi2Status;
-    }
-    // SAFETY: the caller's contract.
-    let comp = unsafe { &*(c as *const Component) };
-    guarded(comp, f, body) as Fmi2Status
-}
-
-/// The panic guard around one call on a component: busy flag, catch_unwind, and on a panic
-/// the instance marked Fatal (so it refuses whatever follows).
-fn guarded(comp: &Component, f: Func, body: impl FnOnce(&mut Guarded) -> Status) -> Status {
-    if comp.busy.swap(true, Ordering::Acquire) {
-        let _ = catch_unwind(AssertUnwindSafe(|| {
-            comp.logger.log(
-                Status::Error,
-                "logStatusError",
-                &format!(
-                    "{}: refused: another call on this instance is still running (FMI 2.0 requires the calls on one instance to be made one at a time)",
-                    f.name()
-                ),
-            )
-        }));
-        return Status::Error;
-    }
-    let _release = Release(&comp.busy);
-    // SAFETY: `busy` was false and is now ours: no other reference to the instance exists
-    // until `_release` drops.
-    let g = unsafe { &mut *comp.inner.get() };
-    match catch_unwind(AssertUnwindSafe(|| body(&mut *g))) {
-        Ok(status) => status,
-        Err(payload) => {
-            let text = panic_text(payload.as_ref());
-            // Logging could itself panic (a master's logger cannot unwind into us, but be
-            // sure): swallow that, the status says Fatal anyway.
-            let _ = catch_unwind(AssertUnwindSafe(|| {
-                g.inst.fatal(f, &format!("panic: {text}"));
-            }));
-            Status::Fatal
+    };
+    (
+        $(#[$attr:meta])*
+        fn $name:ident($c:ident: Fmi2Component $(, $arg:ident: $ty:ty)* $(,)?)
+        states |$g:ident, $f:ident| $body:expr
+    ) => {
+        $(#[$attr])*
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $name($c: Fmi2Component $(, $arg: $ty)*) -> Fmi2Status {
+            const FUNC: Func = Func::of_export(stringify!($name));
+            // SAFETY: the export's contract, in its doc comment.
+            unsafe {
+                with_states($c, FUNC, |$g| {
+                    let $f = FUNC;
+                    $body
+                })
+            }
         }
-    }
-}
-
-/// A slice from a C array; `None` if the pointer is NULL although `n > 0`.
-///
-/// # Safety
-/// A non-NULL `p` must point to `n` valid, aligned `T` that outlive `'a`.
-unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
-    if n == 0 {
-        Some(&[])
-    } else if p.is_null() {
-        None
-    } else {
-        // SAFETY: the caller's contract.
-        Some(unsafe { std::slice::from_raw_parts(p, n) })
-    }
-}
-
-/// As [`slice`], writable.
-///
-/// # Safety
-/// As [`slice`], and nothing else may access the memory meanwhile.
-unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
-    if n == 0 {
-        Some(&mut [])
-    } else if p.is_null() {
-        None
-    } else {
-        // SAFETY: the caller's contract.
-        Some(unsafe { std::slice::from_raw_parts_mut(p, n) })
-    }
-}
-
-/// A C string as Rust text (invalid UTF-8 replaced); `None` for NULL.
-///
-/// # Safety
-/// A non-NULL `p` must point to a NUL-terminated string.
-unsafe fn text(p: Fmi2String) -> Option<String> {
-    if p.is_null() {
-        None
-    } else {
-        // SAFETY: the caller's contract.
-        Some(unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
-    }
-}
-
-fn foreign_state(inst: &mut Instance, f: Func) -> Status {
-    inst.fail(
-        f,
-        "FMUstate rejected: not a live FMU state of this instance (NULL, freed, or made by another instance)",
-    )
+    };
 }
 
 // ----------------------------------------------------------------------------------------
@@ -336,24 +100,21 @@ pub unsafe extern "C" fn fmi2GetVersion() -> *const c_char {
     c"2.0".as_ptr()
 }
 
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `categories` points to `n_categories` C strings.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetDebugLogging(
-    c: Fmi2Component,
-    logging_on: Fmi2Boolean,
-    n_categories: usize,
-    categories: *const Fmi2String,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::SetDebugLogging, |inst| {
-            let Some(ptrs) = slice(categories, n_categories) else {
-                return inst.null_argument(Func::SetDebugLogging, "categories");
-            };
-            let names: Vec<Option<String>> = ptrs.iter().map(|&p| text(p)).collect();
-            let names: Vec<Option<&str>> = names.iter().map(|n| n.as_deref()).collect();
-            inst.set_debug_logging(logging_on != 0, &names)
-        })
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `categories` points to `n_categories` C strings.
+    fn fmi2SetDebugLogging(
+        c: Fmi2Component,
+        logging_on: Fmi2Boolean,
+        n_categories: usize,
+        categories: *const Fmi2String,
+    ) instance |i, f| {
+        let Some(ptrs) = slice(categories, n_categories) else {
+            return i.null_argument(f, "categories");
+        };
+        let names: Vec<Option<String>> = ptrs.iter().map(|&p| text(p)).collect();
+        let names: Vec<Option<&str>> = names.iter().map(|n| n.as_deref()).collect();
+        i.set_debug_logging(flag(logging_on), &names)
     }
 }
 
@@ -395,7 +156,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
             fmu_type,
             guid.as_deref(),
             logger.clone(),
-            logging_on != 0,
+            flag(logging_on),
         ) {
             Some(inst) => Box::into_raw(Box::new(Component::new(logger, inst))) as Fmi2Component,
             None => null_mut(),
@@ -433,182 +194,148 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: Fmi2Component) {
 // Initialization, termination, reset
 // ----------------------------------------------------------------------------------------
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetupExperiment(
-    c: Fmi2Component,
-    _tolerance_defined: Fmi2Boolean,
-    _tolerance: Fmi2Real,
-    start_time: Fmi2Real,
-    stop_time_defined: Fmi2Boolean,
-    stop_time: Fmi2Real,
-) -> Fmi2Status {
-    let stop = (stop_time_defined != 0).then_some(stop_time);
-    unsafe {
-        with(c, Func::SetupExperiment, |i| {
-            i.setup_experiment(start_time, stop)
-        })
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2SetupExperiment(
+        c: Fmi2Component,
+        _tolerance_defined: Fmi2Boolean,
+        _tolerance: Fmi2Real,
+        start_time: Fmi2Real,
+        stop_time_defined: Fmi2Boolean,
+        stop_time: Fmi2Real,
+    ) instance |i, _f| {
+        i.setup_experiment(start_time, flag(stop_time_defined).then_some(stop_time))
     }
 }
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Fmi2Component) -> Fmi2Status {
-    unsafe {
-        with(c, Func::EnterInitializationMode, |i| {
-            i.enter_initialization_mode()
-        })
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2EnterInitializationMode(c: Fmi2Component) instance |i, _f| {
+        i.enter_initialization_mode()
     }
 }
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Fmi2Component) -> Fmi2Status {
-    unsafe {
-        with(c, Func::ExitInitializationMode, |i| {
-            i.exit_initialization_mode()
-        })
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2ExitInitializationMode(c: Fmi2Component) instance |i, _f| {
+        i.exit_initialization_mode()
     }
 }
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2Terminate(c: Fmi2Component) -> Fmi2Status {
-    unsafe { with(c, Func::Terminate, |i| i.terminate()) }
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2Terminate(c: Fmi2Component) instance |i, _f| i.terminate()
 }
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2Reset(c: Fmi2Component) -> Fmi2Status {
-    unsafe { with(c, Func::Reset, |i| i.reset()) }
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2Reset(c: Fmi2Component) instance |i, _f| i.reset()
 }
 
 // ----------------------------------------------------------------------------------------
 // Getting and setting values
 // ----------------------------------------------------------------------------------------
 
+/// fmi2Get<Type> and fmi2Set<Type> for one type: the two C names, the C type and the two
+/// [`Instance`] methods.
 macro_rules! get_set {
-    ($get:ident, $set:ident, $c_ty:ty, $get_m:ident, $set_m:ident, $fget:ident, $fset:ident) => {
-        /// # Safety
-        /// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn $get(
-            c: Fmi2Component,
-            vr: *const Fmi2ValueReference,
-            nvr: usize,
-            value: *mut $c_ty,
-        ) -> Fmi2Status {
-            unsafe {
-                with(c, Func::$fget, |i| {
-                    let Some(vr) = slice(vr, nvr) else {
-                        return i.null_argument(Func::$fget, "vr");
-                    };
-                    let Some(value) = slice_mut(value, nvr) else {
-                        return i.null_argument(Func::$fget, "value");
-                    };
-                    i.$get_m(vr, value)
-                })
+    ($get:ident, $set:ident, $c_ty:ty, $get_m:ident, $set_m:ident) => {
+        export! {
+            /// # Safety
+            /// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
+            fn $get(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                nvr: usize,
+                value: *mut $c_ty,
+            ) instance |i, f| {
+                let Some(vr) = slice(vr, nvr) else {
+                    return i.null_argument(f, "vr");
+                };
+                let Some(value) = slice_mut(value, nvr) else {
+                    return i.null_argument(f, "value");
+                };
+                i.$get_m(vr, value)
             }
         }
 
-        /// # Safety
-        /// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
-        #[unsafe(no_mangle)]
-        pub unsafe extern "C" fn $set(
-            c: Fmi2Component,
-            vr: *const Fmi2ValueReference,
-            nvr: usize,
-            value: *const $c_ty,
-        ) -> Fmi2Status {
-            unsafe {
-                with(c, Func::$fset, |i| {
-                    let Some(vr) = slice(vr, nvr) else {
-                        return i.null_argument(Func::$fset, "vr");
-                    };
-                    let Some(value) = slice(value, nvr) else {
-                        return i.null_argument(Func::$fset, "value");
-                    };
-                    i.$set_m(vr, value)
-                })
+        export! {
+            /// # Safety
+            /// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
+            fn $set(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                nvr: usize,
+                value: *const $c_ty,
+            ) instance |i, f| {
+                let Some(vr) = slice(vr, nvr) else {
+                    return i.null_argument(f, "vr");
+                };
+                let Some(value) = slice(value, nvr) else {
+                    return i.null_argument(f, "value");
+                };
+                i.$set_m(vr, value)
             }
         }
     };
 }
 
-get_set!(
-    fmi2GetReal,
-    fmi2SetReal,
-    Fmi2Real,
-    get_real,
-    set_real,
-    GetReal,
-    SetReal
-);
+get_set!(fmi2GetReal, fmi2SetReal, Fmi2Real, get_real, set_real);
 get_set!(
     fmi2GetInteger,
     fmi2SetInteger,
     Fmi2Integer,
     get_integer,
-    set_integer,
-    GetInteger,
-    SetInteger
+    set_integer
 );
 get_set!(
     fmi2GetBoolean,
     fmi2SetBoolean,
     Fmi2Boolean,
     get_boolean,
-    set_boolean,
-    GetBoolean,
-    SetBoolean
+    set_boolean
 );
 
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetString(
-    c: Fmi2Component,
-    vr: *const Fmi2ValueReference,
-    nvr: usize,
-    value: *mut Fmi2String,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::GetString, |i| {
-            let Some(vr) = slice(vr, nvr) else {
-                return i.null_argument(Func::GetString, "vr");
-            };
-            if nvr > 0 && value.is_null() {
-                return i.null_argument(Func::GetString, "value");
-            }
-            i.get_string(vr)
-        })
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
+    fn fmi2GetString(
+        c: Fmi2Component,
+        vr: *const Fmi2ValueReference,
+        nvr: usize,
+        value: *mut Fmi2String,
+    ) instance |i, f| {
+        let Some(vr) = slice(vr, nvr) else {
+            return i.null_argument(f, "vr");
+        };
+        if nvr > 0 && value.is_null() {
+            return i.null_argument(f, "value");
+        }
+        i.get_string(vr)
     }
 }
 
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetString(
-    c: Fmi2Component,
-    vr: *const Fmi2ValueReference,
-    nvr: usize,
-    value: *const Fmi2String,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::SetString, |i| {
-            let Some(vr) = slice(vr, nvr) else {
-                return i.null_argument(Func::SetString, "vr");
-            };
-            if nvr > 0 && value.is_null() {
-                return i.null_argument(Func::SetString, "value");
-            }
-            i.set_string(vr)
-        })
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `vr` and `value` point to `nvr` elements.
+    fn fmi2SetString(
+        c: Fmi2Component,
+        vr: *const Fmi2ValueReference,
+        nvr: usize,
+        value: *const Fmi2String,
+    ) instance |i, f| {
+        let Some(vr) = slice(vr, nvr) else {
+            return i.null_argument(f, "vr");
+        };
+        if nvr > 0 && value.is_null() {
+            return i.null_argument(f, "value");
+        }
+        i.set_string(vr)
     }
 }
 
@@ -616,153 +343,126 @@ pub unsafe extern "C" fn fmi2SetString(
 // FMU states
 // ----------------------------------------------------------------------------------------
 
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `state` writable, pointing to NULL or to a state of
-/// this instance.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetFMUstate(c: Fmi2Component, state: *mut Fmi2FmuState) -> Fmi2Status {
-    unsafe {
-        with_states(c, Func::GetFMUstate, |g| {
-            if state.is_null() {
-                return g.inst.null_argument(Func::GetFMUstate, "FMUstate");
-            }
-            if (*state).is_null() {
-                match g.inst.get_fmu_state() {
-                    Ok(snap) => {
-                        *state = g.hand_out(snap);
-                        Status::Ok
-                    }
-                    Err(s) => s,
-                }
-            } else {
-                match live(&g.states, *state) {
-                    Some(snap) => g.inst.update_fmu_state(snap),
-                    None => foreign_state(&mut g.inst, Func::GetFMUstate),
-                }
-            }
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `state` a state of this instance.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetFMUstate(c: Fmi2Component, state: Fmi2FmuState) -> Fmi2Status {
-    unsafe {
-        with_states(c, Func::SetFMUstate, |g| match live(&g.states, state) {
-            Some(snap) => g.inst.set_fmu_state(snap),
-            None => foreign_state(&mut g.inst, Func::SetFMUstate),
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `state` NULL or points to NULL or a state of this
-/// instance.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2FreeFMUstate(
-    c: Fmi2Component,
-    state: *mut Fmi2FmuState,
-) -> Fmi2Status {
-    unsafe {
-        with_states(c, Func::FreeFMUstate, |g| {
-            let status = g.inst.free_fmu_state();
-            if status != Status::Ok || state.is_null() || (*state).is_null() {
-                return status;
-            }
-            if !g.free(*state) {
-                return foreign_state(&mut g.inst, Func::FreeFMUstate);
-            }
-            *state = null_mut();
-            Status::Ok
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `state` a state of this instance; `size` writable.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
-    c: Fmi2Component,
-    state: Fmi2FmuState,
-    size: *mut usize,
-) -> Fmi2Status {
-    unsafe {
-        with_states(c, Func::SerializedFMUstateSize, |g| {
-            if size.is_null() {
-                return g.inst.null_argument(Func::SerializedFMUstateSize, "size");
-            }
-            let Some(snap) = live(&g.states, state) else {
-                return foreign_state(&mut g.inst, Func::SerializedFMUstateSize);
-            };
-            match g.inst.serialized_fmu_state_size(snap) {
-                Ok(n) => {
-                    *size = n;
-                    Status::Ok
-                }
-                Err(s) => s,
-            }
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `state` a state of this instance; `serialized_state`
-/// points to `size` writable bytes.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SerializeFMUstate(
-    c: Fmi2Component,
-    state: Fmi2FmuState,
-    serialized_state: *mut Fmi2Byte,
-    size: usize,
-) -> Fmi2Status {
-    unsafe {
-        with_states(c, Func::SerializeFMUstate, |g| {
-            let Some(snap) = live(&g.states, state) else {
-                return foreign_state(&mut g.inst, Func::SerializeFMUstate);
-            };
-            let Some(out) = slice_mut(serialized_state as *mut u8, size) else {
-                return g
-                    .inst
-                    .null_argument(Func::SerializeFMUstate, "serializedState");
-            };
-            g.inst.serialize_fmu_state(snap, out)
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `serialized_state` points to `size` bytes; `state`
-/// writable, pointing to NULL or to a state of this instance (which is then overwritten).
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
-    c: Fmi2Component,
-    serialized_state: *const Fmi2Byte,
-    size: usize,
-    state: *mut Fmi2FmuState,
-) -> Fmi2Status {
-    unsafe {
-        with_states(c, Func::DeSerializeFMUstate, |g| {
-            if state.is_null() {
-                return g.inst.null_argument(Func::DeSerializeFMUstate, "FMUstate");
-            }
-            let Some(bytes) = slice(serialized_state as *const u8, size) else {
-                return g
-                    .inst
-                    .null_argument(Func::DeSerializeFMUstate, "serializedState");
-            };
-            match g.inst.deserialize_fmu_state(bytes) {
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `state` writable, pointing to NULL or to a state
+    /// of this instance.
+    fn fmi2GetFMUstate(c: Fmi2Component, state: *mut Fmi2FmuState) states |g, f| {
+        if state.is_null() {
+            return g.inst.null_argument(f, "FMUstate");
+        }
+        if (*state).is_null() {
+            match g.inst.get_fmu_state() {
                 Ok(snap) => {
-                    // A live state of ours is reused in place rather than leaked.
-                    match live(&g.states, *state) {
-                        Some(old) => *old = snap,
-                        None => *state = g.hand_out(snap),
-                    }
+                    *state = g.hand_out(snap);
                     Status::Ok
                 }
                 Err(s) => s,
             }
-        })
+        } else {
+            match live(&g.states, *state) {
+                Some(snap) => g.inst.update_fmu_state(snap),
+                None => foreign_state(&mut g.inst, f),
+            }
+        }
+    }
+}
+
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `state` a state of this instance.
+    fn fmi2SetFMUstate(c: Fmi2Component, state: Fmi2FmuState) states |g, f| {
+        match live(&g.states, state) {
+            Some(snap) => g.inst.set_fmu_state(snap),
+            None => foreign_state(&mut g.inst, f),
+        }
+    }
+}
+
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `state` NULL or points to NULL or a state of
+    /// this instance.
+    fn fmi2FreeFMUstate(c: Fmi2Component, state: *mut Fmi2FmuState) states |g, f| {
+        let status = g.inst.free_fmu_state();
+        if status != Status::Ok || state.is_null() || (*state).is_null() {
+            return status;
+        }
+        if !g.free(*state) {
+            return foreign_state(&mut g.inst, f);
+        }
+        *state = null_mut();
+        Status::Ok
+    }
+}
+
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `state` a state of this instance; `size`
+    /// writable.
+    fn fmi2SerializedFMUstateSize(
+        c: Fmi2Component,
+        state: Fmi2FmuState,
+        size: *mut usize,
+    ) states |g, f| {
+        if size.is_null() {
+            return g.inst.null_argument(f, "size");
+        }
+        let Some(snap) = live(&g.states, state) else {
+            return foreign_state(&mut g.inst, f);
+        };
+        answer(size, g.inst.serialized_fmu_state_size(snap))
+    }
+}
+
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `state` a state of this instance;
+    /// `serialized_state` points to `size` writable bytes.
+    fn fmi2SerializeFMUstate(
+        c: Fmi2Component,
+        state: Fmi2FmuState,
+        serialized_state: *mut Fmi2Byte,
+        size: usize,
+    ) states |g, f| {
+        let Some(snap) = live(&g.states, state) else {
+            return foreign_state(&mut g.inst, f);
+        };
+        let Some(out) = slice_mut(serialized_state as *mut u8, size) else {
+            return g.inst.null_argument(f, "serializedState");
+        };
+        g.inst.serialize_fmu_state(snap, out)
+    }
+}
+
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `serialized_state` points to `size` bytes;
+    /// `state` writable, pointing to NULL or to a state of this instance (which is then
+    /// overwritten).
+    fn fmi2DeSerializeFMUstate(
+        c: Fmi2Component,
+        serialized_state: *const Fmi2Byte,
+        size: usize,
+        state: *mut Fmi2FmuState,
+    ) states |g, f| {
+        if state.is_null() {
+            return g.inst.null_argument(f, "FMUstate");
+        }
+        let Some(bytes) = slice(serialized_state as *const u8, size) else {
+            return g.inst.null_argument(f, "serializedState");
+        };
+        match g.inst.deserialize_fmu_state(bytes) {
+            Ok(snap) => {
+                // A live state of ours is reused in place rather than leaked.
+                match live(&g.states, *state) {
+                    Some(old) => *old = snap,
+                    None => *state = g.hand_out(snap),
+                }
+                Status::Ok
+            }
+            Err(s) => s,
+        }
     }
 }
 
@@ -770,65 +470,47 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
 // Derivatives: declared unsupported in modelDescription.xml
 // ----------------------------------------------------------------------------------------
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
-    c: Fmi2Component,
-    _v_unknown_ref: *const Fmi2ValueReference,
-    _n_unknown: usize,
-    _v_known_ref: *const Fmi2ValueReference,
-    _n_known: usize,
-    _dv_known: *const Fmi2Real,
-    _dv_unknown: *mut Fmi2Real,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::GetDirectionalDerivative, |i| {
-            i.unsupported(
-                Func::GetDirectionalDerivative,
-                "providesDirectionalDerivative = false in modelDescription.xml",
-            )
-        })
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2GetDirectionalDerivative(
+        c: Fmi2Component,
+        _v_unknown_ref: *const Fmi2ValueReference,
+        _n_unknown: usize,
+        _v_known_ref: *const Fmi2ValueReference,
+        _n_known: usize,
+        _dv_known: *const Fmi2Real,
+        _dv_unknown: *mut Fmi2Real,
+    ) instance |i, f| {
+        i.unsupported(f, "providesDirectionalDerivative = false in modelDescription.xml")
     }
 }
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
-    c: Fmi2Component,
-    _vr: *const Fmi2ValueReference,
-    _nvr: usize,
-    _order: *const Fmi2Integer,
-    _value: *const Fmi2Real,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::SetRealInputDerivatives, |i| {
-            i.unsupported(
-                Func::SetRealInputDerivatives,
-                "canInterpolateInputs = false: inputs are held constant over each step",
-            )
-        })
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2SetRealInputDerivatives(
+        c: Fmi2Component,
+        _vr: *const Fmi2ValueReference,
+        _nvr: usize,
+        _order: *const Fmi2Integer,
+        _value: *const Fmi2Real,
+    ) instance |i, f| {
+        i.unsupported(f, "canInterpolateInputs = false: inputs are held constant over each step")
     }
 }
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
-    c: Fmi2Component,
-    _vr: *const Fmi2ValueReference,
-    _nvr: usize,
-    _order: *const Fmi2Integer,
-    _value: *mut Fmi2Real,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::GetRealOutputDerivatives, |i| {
-            i.unsupported(
-                Func::GetRealOutputDerivatives,
-                "maxOutputDerivativeOrder = 0 in modelDescription.xml",
-            )
-        })
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2GetRealOutputDerivatives(
+        c: Fmi2Component,
+        _vr: *const Fmi2ValueReference,
+        _nvr: usize,
+        _order: *const Fmi2Integer,
+        _value: *mut Fmi2Real,
+    ) instance |i, f| {
+        i.unsupported(f, "maxOutputDerivativeOrder = 0 in modelDescription.xml")
     }
 }
 
@@ -836,192 +518,90 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
 // Co-simulation stepping and status
 // ----------------------------------------------------------------------------------------
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2DoStep(
-    c: Fmi2Component,
-    current_communication_point: Fmi2Real,
-    communication_step_size: Fmi2Real,
-    _no_set_fmu_state_prior_to_current_point: Fmi2Boolean,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::DoStep, |i| {
-            i.do_step(current_communication_point, communication_step_size)
-        })
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2DoStep(
+        c: Fmi2Component,
+        current_communication_point: Fmi2Real,
+        communication_step_size: Fmi2Real,
+        _no_set_fmu_state_prior_to_current_point: Fmi2Boolean,
+    ) instance |i, _f| {
+        i.do_step(current_communication_point, communication_step_size)
     }
 }
 
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2CancelStep(c: Fmi2Component) -> Fmi2Status {
-    unsafe { with(c, Func::CancelStep, |i| i.cancel_step()) }
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2CancelStep(c: Fmi2Component) instance |i, _f| i.cancel_step()
 }
 
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `value` writable.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetStatus(
-    c: Fmi2Component,
-    kind: Fmi2StatusKind,
-    value: *mut Fmi2Status,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::GetStatus, |i| {
-            if value.is_null() {
-                return i.null_argument(Func::GetStatus, "value");
-            }
-            match i.get_status(kind) {
-                Ok(s) => {
-                    *value = s as Fmi2Status;
-                    Status::Ok
-                }
-                Err(s) => s,
-            }
-        })
-    }
-}
-
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `value` writable.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetRealStatus(
-    c: Fmi2Component,
-    kind: Fmi2StatusKind,
-    value: *mut Fmi2Real,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::GetRealStatus, |i| {
-            if value.is_null() {
-                return i.null_argument(Func::GetRealStatus, "value");
-            }
-            match i.get_real_status(kind) {
-                Ok(t) => {
-                    *value = t;
-                    Status::Ok
-                }
-                Err(s) => s,
-            }
-        })
-    }
-}
-
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetIntegerStatus(
-    c: Fmi2Component,
-    kind: Fmi2StatusKind,
-    _value: *mut Fmi2Integer,
-) -> Fmi2Status {
-    unsafe { with(c, Func::GetIntegerStatus, |i| i.get_integer_status(kind)) }
-}
-
-/// # Safety
-/// FMI 2.0: `c` from fmi2Instantiate; `value` writable.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetBooleanStatus(
-    c: Fmi2Component,
-    kind: Fmi2StatusKind,
-    value: *mut Fmi2Boolean,
-) -> Fmi2Status {
-    unsafe {
-        with(c, Func::GetBooleanStatus, |i| {
-            if value.is_null() {
-                return i.null_argument(Func::GetBooleanStatus, "value");
-            }
-            match i.get_boolean_status(kind) {
-                Ok(b) => {
-                    *value = Fmi2Boolean::from(b);
-                    Status::Ok
-                }
-                Err(s) => s,
-            }
-        })
-    }
-}
-
-/// # Safety
-/// `c` from fmi2Instantiate.
-#[unsafe(no_mangle)]
-pub unsafe extern "C" fn fmi2GetStringStatus(
-    c: Fmi2Component,
-    kind: Fmi2StatusKind,
-    _value: *mut Fmi2String,
-) -> Fmi2Status {
-    unsafe { with(c, Func::GetStringStatus, |i| i.get_string_status(kind)) }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::instance::FMI2_CO_SIMULATION;
-
-    use std::sync::Mutex;
-
-    #[derive(Default)]
-    struct Collect(Mutex<Vec<(Status, String)>>);
-
-    impl Logger for Collect {
-        fn log(&self, status: Status, _category: &str, message: &str) {
-            self.0.lock().unwrap().push((status, message.to_string()));
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `value` writable.
+    fn fmi2GetStatus(
+        c: Fmi2Component,
+        kind: Fmi2StatusKind,
+        value: *mut Fmi2Status,
+    ) instance |i, f| {
+        if value.is_null() {
+            return i.null_argument(f, "value");
         }
+        answer(value, i.get_status(kind).map(Status::to_c))
     }
+}
 
-    fn component() -> (Component, Arc<Collect>) {
-        let log = Arc::new(Collect::default());
-        let guid = model_description::guid();
-        let inst = Instance::instantiate(
-            Some("p"),
-            FMI2_CO_SIMULATION,
-            Some(&guid),
-            log.clone(),
-            false,
-        )
-        .unwrap();
-        let logger: Arc<dyn Logger> = log.clone();
-        (Component::new(logger, inst), log)
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `value` writable.
+    fn fmi2GetRealStatus(
+        c: Fmi2Component,
+        kind: Fmi2StatusKind,
+        value: *mut Fmi2Real,
+    ) instance |i, f| {
+        if value.is_null() {
+            return i.null_argument(f, "value");
+        }
+        answer(value, i.get_real_status(kind))
     }
+}
 
-    #[test]
-    fn a_panic_becomes_fatal_with_a_message_and_the_instance_stays_dead() {
-        let (comp, log) = component();
-        let s = guarded(&comp, Func::DoStep, |_| panic!("deliberate test panic"));
-        assert_eq!(s, Status::Fatal);
-        let (status, msg) = log.0.lock().unwrap().last().cloned().unwrap();
-        assert_eq!(status, Status::Fatal);
-        assert!(
-            msg.contains("fmi2DoStep") && msg.contains("deliberate test panic"),
-            "{msg}"
-        );
-        // Every later call is refused, none panics.
-        let s = guarded(&comp, Func::Reset, |g| g.inst.reset());
-        assert_eq!(s, Status::Error);
-        let s = guarded(&comp, Func::GetReal, |g| {
-            assert_eq!(g.inst.state(), crate::machine::State::Fatal);
-            Status::Ok
-        });
-        assert_eq!(s, Status::Ok, "the busy flag was released by the unwinding");
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2GetIntegerStatus(
+        c: Fmi2Component,
+        kind: Fmi2StatusKind,
+        _value: *mut Fmi2Integer,
+    ) instance |i, _f| {
+        i.get_integer_status(kind)
     }
+}
 
-    #[test]
-    fn a_concurrent_call_on_one_instance_is_refused() {
-        let (comp, log) = component();
-        let s = guarded(&comp, Func::GetReal, |_| {
-            guarded(&comp, Func::DoStep, |g| g.inst.reset())
-        });
-        assert_eq!(s, Status::Error);
-        let msg = log.0.lock().unwrap().last().cloned().unwrap().1;
-        assert!(
-            msg.starts_with("fmi2DoStep: refused: another call"),
-            "{msg}"
-        );
+export! {
+    /// # Safety
+    /// FMI 2.0: `c` from fmi2Instantiate; `value` writable.
+    fn fmi2GetBooleanStatus(
+        c: Fmi2Component,
+        kind: Fmi2StatusKind,
+        value: *mut Fmi2Boolean,
+    ) instance |i, f| {
+        if value.is_null() {
+            return i.null_argument(f, "value");
+        }
+        answer(value, i.get_boolean_status(kind).map(to_c_boolean))
     }
+}
 
-    #[test]
-    fn escaping_keeps_the_text_and_drops_nuls() {
-        assert_eq!(printf_escape("50% of %s"), "50%% of %%s");
-        assert_eq!(c_text("a\0b").as_bytes(), b"ab");
+export! {
+    /// # Safety
+    /// `c` from fmi2Instantiate.
+    fn fmi2GetStringStatus(
+        c: Fmi2Component,
+        kind: Fmi2StatusKind,
+        _value: *mut Fmi2String,
+    ) instance |i, _f| {
+        i.get_string_status(kind)
     }
 }
