@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use crate::masters::external;
-use crate::{cargo, package, root, target_dir};
+use crate::{cargo, package, root, target_dir, testrun};
 
 /// The packages of the venv, pinned to the versions this was checked with.
 const REQUIREMENTS: &[&str] = &[
@@ -62,27 +62,23 @@ pub fn test() -> Result<()> {
     // One build of every target (lib, bins, tests, benches, examples) with clippy as the
     // workspace's compiler driver: the lints of `cargo clippy --all-targets -D warnings`, and
     // the code the tests then run, from one compilation instead of a check and a build.
-    clock.time(
-        "cargo test --workspace --release --all-targets --no-run (build, clippy -D warnings)",
-        || {
-            run(
-                "cargo test --workspace --release --all-targets --no-run, linted by clippy -D warnings",
-                cargo()
-                    .args(["test", "--workspace", "--release", "--all-targets", "--no-run"])
-                    .env("INSCOAST_FMU", &fmu)
-                    .envs(env.iter().map(|(k, v)| (k, v))),
-            )
-        },
-    )?;
     // Release profile: the FMU package was just built with it, so the tests reuse every
-    // compiled dependency instead of building the tree a second time; the same environment
-    // keeps the build above fresh.
-    clock.time("cargo test --workspace --release (run)", || {
+    // compiled dependency instead of building the tree a second time.
+    env.push(("INSCOAST_FMU".to_string(), fmu.display().to_string()));
+    let bins = clock.time(
+        "cargo test --workspace --release --all-targets --no-run (build, clippy -D warnings)",
+        || testrun::build(&env),
+    )?;
+    let jobs = std::thread::available_parallelism().map_or(2, std::num::NonZero::get);
+    clock.time(&format!("test binaries, {jobs} at a time"), || {
+        testrun::run_all(&bins, &env, jobs)
+    })?;
+    // The same environment keeps the build above fresh.
+    clock.time("cargo test --workspace --release --doc", || {
         run(
-            "cargo test --workspace --release",
+            "cargo test --workspace --release --doc",
             cargo()
-                .args(["test", "--workspace", "--release"])
-                .env("INSCOAST_FMU", &fmu)
+                .args(["test", "--workspace", "--release", "--doc"])
                 .envs(env.iter().map(|(k, v)| (k, v))),
         )
     })?;

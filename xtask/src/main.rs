@@ -20,6 +20,7 @@ mod memcheck;
 mod package;
 mod readme;
 mod scaling;
+mod testrun;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
