@@ -25,7 +25,7 @@ use crate::{cargo, root, target_dir};
 const LONGEST_FIRST: &[&str] = &[
     "inscoast-verification/integrity",
     "inscoast-cli/integrity",
-    "inscoast-fmu/accepted_box",
+    "inscoast-fmu/fmi2",
     "inscoast-verification/normality",
     "inscoast-verification/growth_laws",
     "inscoast-verification/noise_model",
@@ -69,7 +69,13 @@ pub(crate) fn build(env: &[(String, String)]) -> Result<Vec<TestBinary>> {
             println!("{line}");
             continue;
         };
-        if msg["reason"] != "compiler-artifact" || msg["profile"]["test"] != true {
+        // The binaries `cargo test` runs: libraries', binaries' and integration tests (the
+        // benches and examples of `--all-targets` are built for their lints, not run).
+        let kind = msg["target"]["kind"][0].as_str().unwrap_or("");
+        if msg["reason"] != "compiler-artifact"
+            || msg["profile"]["test"] != true
+            || !matches!(kind, "lib" | "bin" | "test")
+        {
             continue;
         }
         let (Some(exe), Some(manifest)) =
@@ -83,7 +89,6 @@ pub(crate) fn build(env: &[(String, String)]) -> Result<Vec<TestBinary>> {
             .to_path_buf();
         let package = package_name(&msg);
         let target = msg["target"]["name"].as_str().unwrap_or("?");
-        let kind = msg["target"]["kind"][0].as_str().unwrap_or("?");
         let label = match kind {
             "lib" => format!("{package}/{target} (unit tests)"),
             "bin" => format!("{package}/{target} (binary's unit tests)"),
