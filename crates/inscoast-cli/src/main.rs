@@ -10,7 +10,6 @@ mod commands;
 mod design;
 mod figures;
 mod figures_imu;
-mod integrity_figures;
 mod params;
 mod readme;
 mod report;
@@ -98,7 +97,7 @@ fn main() -> ExitCode {
         Command::Campaign(a) => campaign::run(a),
         Command::Calibrate(a) => calibrate_cmd::run(a),
         Command::Covariance(a) => covariance::run(a),
-        Command::Integrity(a) => integrity::run(*a).map_err(anyhow::Error::msg),
+        Command::Integrity(a) => integrity::run(*a),
         Command::Params => {
             out!("{}", params::table());
             Ok(())

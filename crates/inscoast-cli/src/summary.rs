@@ -79,7 +79,7 @@ pub fn to_json(
     let r0 = &results[0];
     let simd = inscoast::simd::process_path()?;
     let doc = Summary {
-        tool: format!("inscoast {}", env!("CARGO_PKG_VERSION")),
+        tool: crate::commands::tool_name(),
         command,
         simd_path: simd.name(),
         simd_lanes: simd.lanes(),

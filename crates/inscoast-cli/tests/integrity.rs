@@ -263,10 +263,16 @@ fn merge_refuses_gaps_overlaps_and_other_configurations_in_one_line() {
         f
     };
     let tampered = {
-        let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&b).unwrap()).unwrap();
-        v["jobs"][0]["proposal_sha256"] = serde_json::json!("0".repeat(64));
+        // The first run set's proposal fingerprint, as postcard writes `Some` of a
+        // 64-character string: tag 1, length 64, the hex digits.
+        let mut bytes = std::fs::read(&b).unwrap();
+        let at = bytes
+            .windows(66)
+            .position(|w| w[0] == 1 && w[1] == 64 && w[2..].iter().all(u8::is_ascii_hexdigit))
+            .expect("the partial holds a proposal fingerprint");
+        bytes[at + 2..at + 66].fill(b'0');
         let f = dir.join("tampered.json");
-        std::fs::write(&f, serde_json::to_vec(&v).unwrap()).unwrap();
+        std::fs::write(&f, bytes).unwrap();
         f
     };
     let not_partial = dir.join("x.json");

@@ -8,6 +8,7 @@ pub mod design;
 pub mod imu;
 pub mod integrity;
 pub mod partial;
+pub mod partial_file;
 pub mod reproduce;
 
 use crate::report::ScenarioResult;
@@ -146,6 +147,12 @@ pub fn simd_name() -> &'static str {
     inscoast::simd::process_path().map_or("?", |p| p.name())
 }
 
+/// Name and version of this binary, as every file it writes records it.
+pub fn tool_name() -> String {
+    format!("inscoast {}", env!("CARGO_PKG_VERSION"))
+}
+
+/// The command line of this invocation, as the run records keep it.
 pub fn command_line() -> String {
     std::env::args().collect::<Vec<_>>().join(" ")
 }

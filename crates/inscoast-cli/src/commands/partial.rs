@@ -11,6 +11,7 @@
 //!   would have written, bit for bit (only `command`, `threads` and `compute_time_s` of
 //!   `summary.json` describe the merging invocation).
 
+use super::partial_file::PartialKind;
 use super::{Common, base_parameters, progress};
 use crate::output::{StagedFile, Staging, say};
 use crate::report::{self, ScenarioResult};
@@ -27,8 +28,11 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Names the format of a partial file (postcard, then this check).
-const FORMAT: &str = "inscoast campaign partial, format 1";
+/// The campaign's partial files.
+const CAMPAIGN_PARTIAL: PartialKind = PartialKind {
+    format: "inscoast campaign partial, format 1",
+    writer: "`inscoast campaign --run-range`",
+};
 
 /// The command-line inputs that define a campaign, as the partial's runner gave them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -49,12 +53,10 @@ pub struct Inputs {
     pub output_interval_s: f64,
 }
 
-/// A partial file: the campaign's inputs, the resolved parameters (to check that every
-/// partial ran the same model) and the statistics of its runs.
+/// What a campaign's partial file holds: the campaign's inputs, the resolved parameters (to
+/// check that every partial ran the same model) and the statistics of its runs.
 #[derive(Serialize, Deserialize)]
-struct PartialFile {
-    format: String,
-    tool: String,
+struct PartialContents {
     inputs: Inputs,
     /// The resolved parameter table as JSON text.
     parameters: String,
@@ -178,15 +180,13 @@ pub fn write(
         })?;
     pb.finish_and_clear();
     let elapsed = t0.elapsed().as_secs_f64();
-    let doc = PartialFile {
-        format: FORMAT.into(),
-        tool: format!("inscoast {}", env!("CARGO_PKG_VERSION")),
+    let doc = PartialContents {
         inputs,
         parameters: params::as_json(p).to_string(),
         scenario,
         partial,
     };
-    let bytes = postcard::to_stdvec(&doc).map_err(|e| anyhow!("--partial: {e}"))?;
+    let bytes = CAMPAIGN_PARTIAL.encode(&doc)?;
     out.commit(&bytes)?;
     say(&format!(
         "inscoast campaign: runs {}..{} of {} × {} s: {elapsed:.3} s on {} threads; partial statistics in {} ({} bytes)\n",
@@ -199,21 +199,6 @@ pub fn write(
         bytes.len()
     ));
     Ok(())
-}
-
-fn read(file: &Path) -> Result<PartialFile> {
-    let shown = file.display();
-    let bytes = std::fs::read(file).map_err(|e| anyhow!("--merge {shown}: {e}"))?;
-    let doc: PartialFile = postcard::from_bytes(&bytes).map_err(|e| {
-        anyhow!("--merge {shown}: not a partial of `inscoast campaign --run-range` ({e})")
-    })?;
-    if doc.format != FORMAT {
-        return Err(anyhow!(
-            "--merge {shown}: format {:?}, expected {FORMAT:?}",
-            doc.format
-        ));
-    }
-    Ok(doc)
 }
 
 /// `campaign --merge FILE… [--out DIR]`: the summary and time series of the whole campaign
@@ -234,10 +219,11 @@ pub fn merge(
     let t0 = Instant::now();
     let docs = files
         .iter()
-        .map(|f| read(f))
-        .collect::<Result<Vec<_>, _>>()?;
-    let head = &docs[0];
+        .map(|f| CAMPAIGN_PARTIAL.read::<PartialContents>(f))
+        .collect::<Result<Vec<_>>>()?;
+    let (head, head_tool) = (&docs[0].body, &docs[0].tool);
     for (f, d) in files.iter().zip(&docs).skip(1) {
+        let (tool, d) = (&d.tool, &d.body);
         let differs = if d.parameters != head.parameters {
             Some("parameters")
         } else if d.scenario != head.scenario {
@@ -246,7 +232,7 @@ pub fn merge(
             Some("--duration-s")
         } else if d.inputs.output_interval_s.to_bits() != head.inputs.output_interval_s.to_bits() {
             Some("--output-interval-s")
-        } else if d.tool != head.tool {
+        } else if tool != head_tool {
             Some("tool version")
         } else {
             None
@@ -282,7 +268,7 @@ pub fn merge(
     let cfg = scenario_config(&p, &scenario).map_err(|e| anyhow!("{e}"))?;
     let n = docs.len();
     let stats = pool
-        .install(|| merge_partials(docs.into_iter().map(|d| d.partial).collect()))
+        .install(|| merge_partials(docs.into_iter().map(|d| d.body.partial).collect()))
         .map_err(|e| anyhow!("--merge: {e}"))?;
     let elapsed = t0.elapsed().as_secs_f64();
     let r = ScenarioResult {

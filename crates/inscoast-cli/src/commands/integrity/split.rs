@@ -8,27 +8,32 @@
 //! are reduced over), so that no chunk is split between machines. A partial holds one
 //! record per chunk: its size grows with B − A / 16, the merge reads them all.
 
-use super::{RunRecord, Settings, assemble, prepare, write_outputs};
+use super::doc::assemble;
+use super::plan::prepare;
+use super::{RunRecord, Settings, write_outputs};
+use crate::commands::partial_file::PartialKind;
 use crate::commands::{Common, command_line, pool, progress};
 use crate::output::{StagedFile, Staging, say};
 use crate::params;
+use anyhow::{Context as _, Result, anyhow, bail};
 use inscoast::campaign::CHUNK_RUNS;
 use inscoast::integrity::{ChunkSums, reduce, run_chunks};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Identifies the file layout.
-const FORMAT: &str = "inscoast integrity partial 1";
+/// The integrity command's partial files.
+const INTEGRITY_PARTIAL: PartialKind = PartialKind {
+    format: "inscoast integrity partial 2",
+    writer: "inscoast integrity --run-range",
+};
 
-/// A partial file.
+/// What an integrity partial file holds.
 #[derive(Serialize, Deserialize)]
-struct Partial {
-    format: String,
-    tool: String,
+struct PartialContents {
     settings: Settings,
-    /// The parameters the settings gave on the machine that ran the range.
-    parameters: serde_json::Value,
+    /// The parameters the settings gave on the machine that ran the range, as JSON text.
+    parameters: String,
     /// Run indices of the whole command: `0..total_runs`.
     total_runs: u64,
     run_range: [u64; 2],
@@ -47,8 +52,8 @@ struct PartialJob {
 }
 
 /// `A..B` with A < B.
-fn parse_range(s: &str) -> Result<(u64, u64), String> {
-    let bad = || format!("--run-range {s}: expected A..B, whole numbers with A < B");
+fn parse_range(s: &str) -> Result<(u64, u64)> {
+    let bad = || anyhow!("--run-range {s}: expected A..B, whole numbers with A < B");
     let (a, b) = s.split_once("..").ok_or_else(bad)?;
     let a: u64 = a.trim().parse().map_err(|_| bad())?;
     let b: u64 = b.trim().parse().map_err(|_| bad())?;
@@ -58,35 +63,30 @@ fn parse_range(s: &str) -> Result<(u64, u64), String> {
     Ok((a, b))
 }
 
-fn check_range(s: &str, a: u64, b: u64, total: u64) -> Result<(), String> {
+fn check_range(s: &str, a: u64, b: u64, total: u64) -> Result<()> {
     if b > total {
-        return Err(format!(
+        bail!(
             "--run-range {s}: B = {b} is beyond the last run ({total}, the larger of --runs and --plain-runs)"
-        ));
+        );
     }
     if !a.is_multiple_of(CHUNK_RUNS) {
-        return Err(format!(
+        bail!(
             "--run-range {s}: A = {a} must be a multiple of {CHUNK_RUNS} (runs are summed in chunks of {CHUNK_RUNS}; a range must not split one)"
-        ));
+        );
     }
     if !b.is_multiple_of(CHUNK_RUNS) && b != total {
-        return Err(format!(
+        bail!(
             "--run-range {s}: B = {b} must be a multiple of {CHUNK_RUNS} or the last run ({total})"
-        ));
+        );
     }
     Ok(())
 }
 
 /// `--run-range A..B --partial FILE`.
-pub fn partial(
-    settings: &Settings,
-    range: &str,
-    path: &Path,
-    common: &Common,
-) -> Result<(), String> {
+pub fn partial(settings: &Settings, range: &str, path: &Path, common: &Common) -> Result<()> {
     let (a, b) = parse_range(range)?;
-    let file = StagedFile::new(path, "--partial").map_err(|e| format!("{e:#}"))?;
-    let pool = pool(common).map_err(|e| format!("{e:#}"))?;
+    let file = StagedFile::new(path, "--partial")?;
+    let pool = pool(common)?;
     let t0 = Instant::now();
     let prep = pool.install(|| prepare(settings))?;
     let total = prep.total_runs();
@@ -112,7 +112,7 @@ pub fn partial(
                     pb.inc(k)
                 })
             })
-            .map_err(|e| format!("{}: {e}", job.label))?
+            .with_context(|| job.label.clone())?
         };
         jobs.push(PartialJob {
             label: job.label.clone(),
@@ -122,19 +122,16 @@ pub fn partial(
         });
     }
     pb.finish_and_clear();
-    let doc = Partial {
-        format: FORMAT.into(),
-        tool: format!("inscoast {}", env!("CARGO_PKG_VERSION")),
+    let doc = PartialContents {
         settings,
-        parameters: params::as_json(&prep.params),
+        parameters: params::as_json(&prep.params).to_string(),
         total_runs: total,
         run_range: [a, b],
         jobs,
         command: command_line(),
         compute_time_s: t0.elapsed().as_secs_f64(),
     };
-    let bytes = serde_json::to_vec(&doc).map_err(|e| format!("--partial: {e}"))?;
-    file.commit(&bytes).map_err(|e| format!("{e:#}"))?;
+    file.commit(&INTEGRITY_PARTIAL.encode(&doc)?)?;
     say(&format!(
         "runs {a}..{b} of {total} ({} run sets) in {:.2} s: wrote {}\n",
         doc.jobs.len(),
@@ -142,21 +139,6 @@ pub fn partial(
         path.display()
     ));
     Ok(())
-}
-
-fn read(path: &Path) -> Result<Partial, String> {
-    let shown = path.display();
-    let bytes = std::fs::read(path).map_err(|e| format!("--merge {shown}: {e}"))?;
-    let p: Partial = serde_json::from_slice(&bytes).map_err(|e| {
-        format!("--merge {shown}: not a partial of inscoast integrity --run-range ({e})")
-    })?;
-    if p.format != FORMAT {
-        return Err(format!(
-            "--merge {shown}: format {:?}, this binary reads {FORMAT:?}",
-            p.format
-        ));
-    }
-    Ok(p)
 }
 
 /// The first field in which two settings differ, with both values.
@@ -169,134 +151,125 @@ fn first_difference(a: &Settings, b: &Settings) -> Option<(String, String, Strin
 }
 
 /// `--merge FILE... --out DIR`.
-pub fn merge(
-    files: &[PathBuf],
-    out: &Path,
-    no_figures: bool,
-    common: &Common,
-) -> Result<(), String> {
+pub fn merge(files: &[PathBuf], out: &Path, no_figures: bool, common: &Common) -> Result<()> {
     if !no_figures {
-        crate::figures::init_font().map_err(|e| format!("{e:#}"))?;
+        crate::figures::init_font()?;
     }
-    let staging = Staging::new(out).map_err(|e| format!("{e:#}"))?;
+    let staging = Staging::new(out)?;
     let mut parts = Vec::with_capacity(files.len());
     for f in files {
-        parts.push((f.display().to_string(), read(f)?));
+        parts.push((
+            f.display().to_string(),
+            INTEGRITY_PARTIAL.read::<PartialContents>(f)?,
+        ));
     }
-    parts.sort_by_key(|(_, p)| p.run_range[0]);
+    parts.sort_by_key(|(_, p)| p.body.run_range[0]);
     let (f0, p0) = &parts[0];
     for (f, p) in &parts[1..] {
         if p.tool != p0.tool {
-            return Err(format!(
-                "--merge {f}: made by {}, {f0} by {}",
-                p.tool, p0.tool
-            ));
+            bail!("--merge {f}: made by {}, {f0} by {}", p.tool, p0.tool);
         }
-        if p.settings.seed != p0.settings.seed {
+        if p.body.settings.seed != p0.body.settings.seed {
             let s = |x: Option<u32>| x.map_or("(default)".into(), |s| s.to_string());
-            return Err(format!(
+            bail!(
                 "--merge {f}: seed {} differs from {f0}'s seed {}",
-                s(p.settings.seed),
-                s(p0.settings.seed)
-            ));
+                s(p.body.settings.seed),
+                s(p0.body.settings.seed)
+            );
         }
-        if let Some((k, v0, v)) = first_difference(&p0.settings, &p.settings) {
-            return Err(format!(
-                "--merge {f}: configuration differs from {f0}'s: {k} = {v} against {v0}"
-            ));
+        if let Some((k, v0, v)) = first_difference(&p0.body.settings, &p.body.settings) {
+            bail!("--merge {f}: configuration differs from {f0}'s: {k} = {v} against {v0}");
         }
-        if p.parameters != p0.parameters {
-            return Err(format!(
-                "--merge {f}: its parameters differ from {f0}'s for the same settings"
-            ));
+        if p.body.parameters != p0.body.parameters {
+            bail!("--merge {f}: its parameters differ from {f0}'s for the same settings");
         }
     }
-    let pool = pool(common).map_err(|e| format!("{e:#}"))?;
-    let prep = pool.install(|| prepare(&p0.settings))?;
-    if params::as_json(&prep.params) != p0.parameters {
-        return Err(format!(
+    let pool = pool(common)?;
+    let prep = pool.install(|| prepare(&p0.body.settings))?;
+    let derived = params::as_json(&prep.params).to_string();
+    if derived != p0.body.parameters {
+        bail!(
             "--merge {f0}: its parameters differ from those this binary derives from its settings"
-        ));
+        );
     }
     let total = prep.total_runs();
     for (f, p) in &parts {
-        if p.total_runs != total || p.jobs.len() != prep.jobs.len() {
-            return Err(format!(
+        if p.body.total_runs != total || p.body.jobs.len() != prep.jobs.len() {
+            bail!(
                 "--merge {f}: {} run sets of {} runs, this configuration has {} of {total}",
-                p.jobs.len(),
-                p.total_runs,
+                p.body.jobs.len(),
+                p.body.total_runs,
                 prep.jobs.len()
-            ));
+            );
         }
-        for (pj, job) in p.jobs.iter().zip(&prep.jobs) {
+        for (pj, job) in p.body.jobs.iter().zip(&prep.jobs) {
             let digest = job.proposal.as_ref().map(|x| x.fingerprint());
             if pj.label != job.label || pj.runs != job.spec.runs {
-                return Err(format!(
+                bail!(
                     "--merge {f}: run set {:?} of {} runs where this configuration has {:?} of {}",
-                    pj.label, pj.runs, job.label, job.spec.runs
-                ));
+                    pj.label,
+                    pj.runs,
+                    job.label,
+                    job.spec.runs
+                );
             }
             if pj.proposal_sha256 != digest {
                 let short = |d: &Option<String>| {
                     d.as_deref()
                         .map_or("none".to_string(), |s| s[..s.len().min(12)].to_string())
                 };
-                return Err(format!(
+                bail!(
                     "--merge {f}: the proposal of {:?} (sha256 {}…) differs from the one this configuration gives here ({}…): another build or CPU",
                     pj.label,
                     short(&pj.proposal_sha256),
                     short(&digest)
-                ));
+                );
             }
         }
     }
     let mut next = 0u64;
     let mut prev = "";
     for (f, p) in &parts {
-        let [a, b] = p.run_range;
+        let [a, b] = p.body.run_range;
         if a > next {
-            return Err(format!(
-                "--merge: runs {next}..{a} are in no partial (a gap before {f})"
-            ));
+            bail!("--merge: runs {next}..{a} are in no partial (a gap before {f})");
         }
         if a < next {
-            return Err(format!(
+            bail!(
                 "--merge {f}: runs {a}..{} are also in {prev} (ranges overlap)",
                 next.min(b)
-            ));
+            );
         }
         next = b;
         prev = f;
     }
     if next != total {
-        return Err(format!(
-            "--merge: runs {next}..{total} are in no partial (a gap at the end)"
-        ));
+        bail!("--merge: runs {next}..{total} are in no partial (a gap at the end)");
     }
     let mut sets = Vec::with_capacity(prep.jobs.len());
     for (j, job) in prep.jobs.iter().enumerate() {
         let chunks: Vec<ChunkSums> = parts
             .iter()
-            .flat_map(|(_, p)| p.jobs[j].chunks.iter().cloned())
+            .flat_map(|(_, p)| p.body.jobs[j].chunks.iter().cloned())
             .collect();
         sets.push(
             reduce(&prep.cfg, &job.spec, &chunks)
-                .map_err(|e| format!("--merge: {}: {e}", job.label))?,
+                .with_context(|| format!("--merge: {}", job.label))?,
         );
     }
     let record = RunRecord {
         tool: p0.tool.clone(),
         command: command_line(),
         threads: pool.current_num_threads(),
-        compute_time_s: parts.iter().map(|(_, p)| p.compute_time_s).sum(),
+        compute_time_s: parts.iter().map(|(_, p)| p.body.compute_time_s).sum(),
         partials: parts
             .iter()
             .map(|(f, p)| {
                 serde_json::json!({
                     "file": f,
-                    "run_range": p.run_range,
-                    "command": p.command,
-                    "compute_time_s": p.compute_time_s,
+                    "run_range": p.body.run_range,
+                    "command": p.body.command,
+                    "compute_time_s": p.body.compute_time_s,
                 })
             })
             .collect(),

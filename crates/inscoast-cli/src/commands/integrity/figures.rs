@@ -3,14 +3,12 @@
 //! (IS P_by with its 95 % band, IS P_at, plain Monte Carlo where it has hits, the
 //! companion's Gaussian P_at), and HPL/VPL(t) against the alert limits. PNG and SVG.
 
-use crate::commands::integrity::{IntegrityDoc, Z95};
+use super::{IntegrityDoc, Z95};
+use crate::figures::drawing;
+use anyhow::Result;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
-
-fn s<T, E: std::fmt::Display>(r: Result<T, E>) -> Result<T, String> {
-    r.map_err(|e| format!("drawing: {e}"))
-}
 
 fn font(size: u32) -> TextStyle<'static> {
     ("sans-serif", size).into_font().into()
@@ -34,13 +32,10 @@ fn p_tick(x: &f64) -> String {
     }
 }
 
-fn exceedance<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    doc: &IntegrityDoc,
-) -> Result<(), String> {
-    s(root.fill(&WHITE))?;
+fn exceedance<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, doc: &IntegrityDoc) -> Result<()> {
+    drawing(root.fill(&WHITE))?;
     let t_end = doc.duration_s;
-    let mut chart = s(ChartBuilder::on(&root)
+    let mut chart = drawing(ChartBuilder::on(&root)
         .caption(
             format!(
                 "Probability that the error has exceeded the alert limit by coast time t ({} IS runs per limit)",
@@ -52,16 +47,18 @@ fn exceedance<DB: DrawingBackend>(
         .x_label_area_size(50)
         .y_label_area_size(75)
         .build_cartesian_2d(0.0..t_end, (P_LO..1.0).log_scale()))?;
-    s(chart
-        .configure_mesh()
-        .x_desc("coast time since GNSS loss (s)")
-        .y_desc("probability (log scale)")
-        .axis_desc_style(font(17))
-        .label_style(font(14))
-        .y_label_formatter(&p_tick)
-        .light_line_style(RGBColor(242, 242, 242))
-        .bold_line_style(RGBColor(215, 215, 215))
-        .draw())?;
+    drawing(
+        chart
+            .configure_mesh()
+            .x_desc("coast time since GNSS loss (s)")
+            .y_desc("probability (log scale)")
+            .axis_desc_style(font(17))
+            .label_style(font(14))
+            .y_label_formatter(&p_tick)
+            .light_line_style(RGBColor(242, 242, 242))
+            .bold_line_style(RGBColor(215, 215, 215))
+            .draw(),
+    )?;
     let mut keys: Vec<(&str, f64)> = doc
         .estimates
         .iter()
@@ -93,7 +90,7 @@ fn exceedance<DB: DrawingBackend>(
                 .filter(|x| x.1 > 0.0)
                 .map(|&(t, p, se)| (t, clip(p - Z95 * se))),
         );
-        s(chart.draw_series(std::iter::once(Polygon::new(band, c.mix(0.15)))))?;
+        drawing(chart.draw_series(std::iter::once(Polygon::new(band, c.mix(0.15)))))?;
         let label = format!(
             "{} {l} m",
             if axis == "horizontal" {
@@ -103,7 +100,7 @@ fn exceedance<DB: DrawingBackend>(
             }
         );
         let style = c.stroke_width(2);
-        s(chart.draw_series(LineSeries::new(
+        drawing(chart.draw_series(LineSeries::new(
             by.iter().filter(|x| x.1 >= P_LO).map(|&(t, p, _)| (t, p)),
             style,
         )))?
@@ -111,7 +108,7 @@ fn exceedance<DB: DrawingBackend>(
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
         let at = pick("importance_sampling", "at");
         let thin = c.stroke_width(1);
-        s(chart.draw_series(DashedLineSeries::new(
+        drawing(chart.draw_series(DashedLineSeries::new(
             at.iter().filter(|x| x.1 >= P_LO).map(|&(t, p, _)| (t, p)),
             6,
             4,
@@ -125,37 +122,38 @@ fn exceedance<DB: DrawingBackend>(
             .filter(|x| x.axis == axis && x.limit_m == l && x.p >= P_LO)
             .map(|x| (x.time_s, x.p))
             .collect();
-        s(chart.draw_series(comp.iter().map(|&p| Cross::new(p, 5, c.stroke_width(1)))))?
+        drawing(chart.draw_series(comp.iter().map(|&p| Cross::new(p, 5, c.stroke_width(1)))))?
             .label(format!("{label}: companion P_at (Gaussian)"))
             .legend(move |(x, y)| Cross::new((x + 10, y), 5, c.stroke_width(1)));
         let plain = pick("plain_monte_carlo", "by");
         if plain.iter().any(|x| x.1 > 0.0) {
-            s(chart.draw_series(
-                plain
-                    .iter()
-                    .filter(|x| x.1 > 0.0)
-                    .map(|&(t, p, _)| Circle::new((t, p), 4, c.filled())),
-            ))?
+            drawing(
+                chart.draw_series(
+                    plain
+                        .iter()
+                        .filter(|x| x.1 > 0.0)
+                        .map(|&(t, p, _)| Circle::new((t, p), 4, c.filled())),
+                ),
+            )?
             .label(format!("{label}: plain Monte Carlo P_by"))
             .legend(move |(x, y)| Circle::new((x + 10, y), 4, c.filled()));
         }
     }
-    s(chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .margin(18)
-        .background_style(WHITE.mix(0.9))
-        .border_style(RGBColor(160, 160, 160))
-        .label_font(font(13))
-        .draw())?;
-    s(root.present())
+    drawing(
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .margin(18)
+            .background_style(WHITE.mix(0.9))
+            .border_style(RGBColor(160, 160, 160))
+            .label_font(font(13))
+            .draw(),
+    )?;
+    drawing(root.present())
 }
 
-fn protection<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    doc: &IntegrityDoc,
-) -> Result<(), String> {
-    s(root.fill(&WHITE))?;
+fn protection<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, doc: &IntegrityDoc) -> Result<()> {
+    drawing(root.fill(&WHITE))?;
     let t_end = doc.duration_s;
     let mut limits: Vec<(&str, f64)> = doc.proposals.iter().map(|p| (p.axis, p.limit_m)).collect();
     limits.dedup();
@@ -166,7 +164,7 @@ fn protection<DB: DrawingBackend>(
         .chain(limits.iter().map(|l| l.1))
         .fold(1.0, f64::max)
         * 1.1;
-    let mut chart = s(ChartBuilder::on(&root)
+    let mut chart = drawing(ChartBuilder::on(&root)
         .caption(
             "Protection levels from the covariance companion (DO-229 form) against the alert limits",
             font(20),
@@ -175,31 +173,35 @@ fn protection<DB: DrawingBackend>(
         .x_label_area_size(50)
         .y_label_area_size(75)
         .build_cartesian_2d(0.0..t_end, 0.0..y_hi))?;
-    s(chart
-        .configure_mesh()
-        .x_desc("coast time since GNSS loss (s)")
-        .y_desc("protection level / alert limit (m)")
-        .axis_desc_style(font(17))
-        .label_style(font(14))
-        .light_line_style(RGBColor(242, 242, 242))
-        .bold_line_style(RGBColor(215, 215, 215))
-        .draw())?;
+    drawing(
+        chart
+            .configure_mesh()
+            .x_desc("coast time since GNSS loss (s)")
+            .y_desc("protection level / alert limit (m)")
+            .axis_desc_style(font(17))
+            .label_style(font(14))
+            .light_line_style(RGBColor(242, 242, 242))
+            .bold_line_style(RGBColor(215, 215, 215))
+            .draw(),
+    )?;
     let gray = RGBColor(110, 110, 110);
     for (axis, l) in &limits {
         use plotters::style::text_anchor::{HPos, Pos, VPos};
-        s(chart.draw_series(DashedLineSeries::new(
+        drawing(chart.draw_series(DashedLineSeries::new(
             [(0.0, *l), (t_end, *l)],
             10,
             5,
             gray.stroke_width(1),
         )))?;
-        s(chart.draw_series(std::iter::once(Text::new(
-            format!("{axis} alert limit {l} m"),
-            (0.01 * t_end, *l * 1.01),
-            font(13)
-                .color(&gray)
-                .pos(Pos::new(HPos::Left, VPos::Bottom)),
-        ))))?;
+        drawing(
+            chart.draw_series(std::iter::once(Text::new(
+                format!("{axis} alert limit {l} m"),
+                (0.01 * t_end, *l * 1.01),
+                font(13)
+                    .color(&gray)
+                    .pos(Pos::new(HPos::Left, VPos::Bottom)),
+            ))),
+        )?;
     }
     let mut risks: Vec<f64> = doc.protection_levels.iter().map(|p| p.risk).collect();
     risks.dedup();
@@ -212,14 +214,14 @@ fn protection<DB: DrawingBackend>(
             .collect();
         let (kh, kv) = (rows[0].k_h, rows[0].k_v);
         let solid = c.stroke_width(2);
-        s(chart.draw_series(LineSeries::new(
+        drawing(chart.draw_series(LineSeries::new(
             rows.iter().map(|p| (p.time_s, p.hpl_m)),
             solid,
         )))?
         .label(format!("HPL, risk {r:.0e} (K_H = {kh:.2})"))
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], solid));
         let dashed = c.stroke_width(2);
-        s(chart.draw_series(DashedLineSeries::new(
+        drawing(chart.draw_series(DashedLineSeries::new(
             rows.iter().map(|p| (p.time_s, p.vpl_m)),
             8,
             5,
@@ -228,19 +230,21 @@ fn protection<DB: DrawingBackend>(
         .label(format!("VPL, risk {r:.0e} (K_V = {kv:.2})"))
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(1)));
     }
-    s(chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .margin(40)
-        .background_style(WHITE.mix(0.9))
-        .border_style(RGBColor(160, 160, 160))
-        .label_font(font(14))
-        .draw())?;
-    s(root.present())
+    drawing(
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .margin(40)
+            .background_style(WHITE.mix(0.9))
+            .border_style(RGBColor(160, 160, 160))
+            .label_font(font(14))
+            .draw(),
+    )?;
+    drawing(root.present())
 }
 
 /// Draws both figures into `dir` (PNG and SVG); returns the file names.
-pub fn draw(dir: &Path, doc: &IntegrityDoc) -> Result<Vec<String>, String> {
+pub fn draw(dir: &Path, doc: &IntegrityDoc) -> Result<Vec<String>> {
     let size = (1300, 850);
     let (e, p) = ("integrity_exceedance", "integrity_protection_levels");
     exceedance(
