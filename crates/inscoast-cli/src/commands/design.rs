@@ -1,7 +1,7 @@
 //! `inscoast design`: the preset table, the report and the arguments of the command; the
 //! search itself (coast time, largest scale, confirmation) is [`crate::design`].
 
-use super::imu;
+use super::{checked, imu};
 use crate::design::{Group, MonteCarlo, RiskEstimator, Scale, coast_time_s, largest_scale, scaled};
 use crate::study;
 use anyhow::{Result, anyhow};
@@ -220,24 +220,27 @@ pub fn default_limits() -> Vec<f64> {
 }
 
 fn risk_parser(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(x) if x > 0.0 && x < 1.0 => Ok(x),
-        _ => Err("must be a probability strictly between 0 and 1".into()),
-    }
+    checked(
+        s,
+        |&x: &f64| x > 0.0 && x < 1.0,
+        "must be a probability strictly between 0 and 1",
+    )
 }
 
 fn limit_parser(s: &str) -> Result<f64, String> {
-    match s.trim().parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err("each limit must be a finite number of metres > 0".into()),
-    }
+    checked(
+        s.trim(),
+        |x: &f64| x.is_finite() && *x > 0.0,
+        "each limit must be a finite number of metres > 0",
+    )
 }
 
 fn scale_parser(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err("must be a finite scale factor > 0".into()),
-    }
+    checked(
+        s,
+        |x: &f64| x.is_finite() && *x > 0.0,
+        "must be a finite scale factor > 0",
+    )
 }
 
 /// `inscoast design` arguments.

@@ -26,26 +26,47 @@ pub const MAX_RECORDED_VALUES: u64 = 2_000_000;
 /// Final N/E/D errors kept for histograms (24 bytes each).
 pub const MAX_RECORDED_FINALS: u64 = 1_000_000;
 
+/// The value parser of a numeric flag: `s` parsed as a `T` that `allowed` accepts, else
+/// `Err(rule)` (clap's contract; clap puts the flag and the value in front of the rule).
+pub fn checked<T: std::str::FromStr>(
+    s: &str,
+    allowed: impl Fn(&T) -> bool,
+    rule: &str,
+) -> Result<T, String> {
+    s.parse::<T>()
+        .ok()
+        .filter(|x| allowed(x))
+        .ok_or_else(|| rule.to_string())
+}
+
+/// `--runs` of the Monte Carlo commands: a whole number ≥ 1.
 pub fn runs_parser(s: &str) -> Result<u64, String> {
-    match s.parse::<u64>() {
-        Ok(0) => Err("must be at least 1 (number of Monte Carlo runs)".into()),
-        Ok(n) => Ok(n),
-        Err(_) => Err("must be a whole number >= 1 (number of Monte Carlo runs)".into()),
+    if s.parse::<u64>() == Ok(0) {
+        return Err("must be at least 1 (number of Monte Carlo runs)".into());
     }
+    checked(
+        s,
+        |_| true,
+        "must be a whole number >= 1 (number of Monte Carlo runs)",
+    )
 }
 
+/// `--threads`: a whole number ≥ 1.
 pub fn threads_parser(s: &str) -> Result<usize, String> {
-    match s.parse::<usize>() {
-        Ok(0) | Err(_) => Err("must be a whole number >= 1 (worker threads)".into()),
-        Ok(n) => Ok(n),
-    }
+    checked(
+        s,
+        |&n| n >= 1,
+        "must be a whole number >= 1 (worker threads)",
+    )
 }
 
+/// A duration or an interval (s): finite and > 0.
 pub fn seconds_parser(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
-        _ => Err("must be a finite number of seconds > 0".into()),
-    }
+    checked(
+        s,
+        |x: &f64| x.is_finite() && *x > 0.0,
+        "must be a finite number of seconds > 0",
+    )
 }
 
 #[derive(Args)]

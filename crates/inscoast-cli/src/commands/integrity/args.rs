@@ -1,7 +1,7 @@
 //! The arguments of `inscoast integrity`: the clap types with their value parsers, and the
 //! [`Settings`] a run's results depend on (what a partial records and a merge rebuilds from).
 
-use crate::commands::Common;
+use crate::commands::{Common, checked, seconds_parser};
 use crate::{params, study};
 use clap::Args;
 use inscoast::integrity::VplMethod;
@@ -9,24 +9,19 @@ use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 fn runs_parser(s: &str) -> Result<u64, String> {
-    match s.parse::<u64>() {
-        Ok(n) if n >= 2 => Ok(n),
-        _ => Err("must be a whole number >= 2 (importance-sampling runs per limit)".into()),
-    }
+    checked(
+        s,
+        |&n| n >= 2,
+        "must be a whole number >= 2 (importance-sampling runs per limit)",
+    )
 }
 
 fn plain_runs_parser(s: &str) -> Result<u64, String> {
-    match s.parse::<u64>() {
-        Ok(n) if n != 1 => Ok(n),
-        _ => Err("must be 0 (none) or a whole number >= 2 (plain Monte Carlo runs)".into()),
-    }
-}
-
-fn seconds_parser(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
-        _ => Err("must be a finite number of seconds > 0".into()),
-    }
+    checked(
+        s,
+        |&n| n != 1,
+        "must be 0 (none) or a whole number >= 2 (plain Monte Carlo runs)",
+    )
 }
 
 fn vpl_method_parser(s: &str) -> Result<VplMethod, String> {
@@ -38,10 +33,11 @@ fn vpl_method_parser(s: &str) -> Result<VplMethod, String> {
 }
 
 fn risk_parser(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(x) if x.is_finite() && x > 0.0 && x < 1.0 => Ok(x),
-        _ => Err("must be an integrity risk, a probability in (0, 1), e.g. 1e-7".into()),
-    }
+    checked(
+        s,
+        |x: &f64| x.is_finite() && *x > 0.0 && *x < 1.0,
+        "must be an integrity risk, a probability in (0, 1), e.g. 1e-7",
+    )
 }
 
 #[derive(Args)]
