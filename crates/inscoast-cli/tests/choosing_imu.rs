@@ -2,13 +2,10 @@
 //! examples is what the commands print now (a stale number fails here), and bad IMU input is
 //! one line naming the problem.
 
-use std::process::Command;
+mod common;
 
 fn inscoast(args: &[&str]) -> String {
-    let o = Command::new(env!("CARGO_BIN_EXE_inscoast"))
-        .args(args)
-        .output()
-        .expect("binary runs");
+    let o = common::run(args);
     assert!(
         o.status.success(),
         "inscoast {args:?} failed: {}",
@@ -130,14 +127,6 @@ fn bad_imu_input_is_one_line_naming_it() {
             "gyro_arw_deg_rth",
         ),
     ] {
-        let o = Command::new(env!("CARGO_BIN_EXE_inscoast"))
-            .args(&args)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert!(!o.status.success(), "{args:?} succeeded");
-        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
-        assert!(err.contains(needle), "{args:?}: {err}");
-        assert!(!err.contains("panicked"), "{err}");
+        common::assert_one_line_error(&common::run(&args), &[needle]);
     }
 }

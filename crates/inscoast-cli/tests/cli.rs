@@ -4,68 +4,21 @@
 //! run i (which is the FMU's `run_index = i`). String checks are for formatting only; the
 //! numbers are checked against theory in `readme.rs` and the verification suite.
 
+mod common;
+
+use common::{assert_one_line_error, bin, entries, ok, run, run_line, scratch, summary_without};
 use inscoast::{ModelConfig, Parameters, Run};
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use std::sync::Arc;
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_inscoast"))
-}
-
-/// A fresh, empty scratch directory for one test.
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("inscoast-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn entries(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().expect("binary runs")
-}
-
-/// Asserts a failure with exactly one line on stderr that contains every `needles`.
-fn assert_one_line_error(out: &Output, needles: &[&str]) {
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !out.status.success(),
-        "expected failure, got success; stderr: {err}"
-    );
-    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err:?}");
-    for n in needles {
-        assert!(err.contains(n), "{err:?} does not name {n:?}");
-    }
-    assert!(!err.contains("panicked"), "{err}");
-}
 
 #[test]
 fn unknown_parameter_is_named_and_nothing_is_written() {
     let d = scratch("unknown");
     let out_dir = d.join("out");
     let dump = d.join("final.json");
-    let o = run(&[
-        "campaign",
-        "--runs",
-        "2",
-        "--duration-s",
-        "0.1",
-        "--set",
-        "gyro_tau=3",
-        "--out",
-        out_dir.to_str().unwrap(),
-        "--dump-final",
-        dump.to_str().unwrap(),
-    ]);
+    let o = run_line(
+        "campaign --runs 2 --duration-s 0.1 --set gyro_tau=3 --out {} --dump-final {}",
+        &[&out_dir, &dump],
+    );
     assert_one_line_error(&o, &["gyro_tau", "no parameter"]);
     assert!(entries(&d).is_empty(), "left behind: {:?}", entries(&d));
 }
@@ -86,7 +39,7 @@ fn negative_sigma_is_named_with_its_rule() {
         ]);
         assert_one_line_error(&o, &["gyro_white_dps", "-0.05", ">= 0"]);
     }
-    let o = run(&["campaign", "--runs", "2", "--set", "init_pos_sigma_m=abc"]);
+    let o = run_line("campaign --runs 2 --set init_pos_sigma_m=abc", &[]);
     assert_one_line_error(&o, &["init_pos_sigma_m", "real number"]);
     assert!(entries(&d).is_empty(), "left behind: {:?}", entries(&d));
 }
@@ -95,27 +48,21 @@ fn negative_sigma_is_named_with_its_rule() {
 fn zero_runs_and_other_bad_numbers_are_refused() {
     let d = scratch("zero");
     let out_dir = d.join("out");
-    let o = run(&[
-        "reproduce",
-        "--runs",
-        "0",
-        "--out",
-        out_dir.to_str().unwrap(),
-    ]);
+    let o = run_line("reproduce --runs 0 --out {}", &[&out_dir]);
     assert_one_line_error(&o, &["--runs", "at least 1"]);
-    let o = run(&["campaign", "--runs", "0"]);
+    let o = run_line("campaign --runs 0", &[]);
     assert_one_line_error(&o, &["--runs"]);
-    let o = run(&["campaign", "--runs", "3", "--duration-s", "-1"]);
+    let o = run_line("campaign --runs 3 --duration-s -1", &[]);
     assert_one_line_error(&o, &["--duration-s", "> 0"]);
-    let o = run(&["campaign", "--runs", "3", "--threads", "0"]);
+    let o = run_line("campaign --runs 3 --threads 0", &[]);
     assert_one_line_error(&o, &["--threads"]);
-    let o = run(&["campaign", "--runs", "3", "--duration-s", "0.001"]);
+    let o = run_line("campaign --runs 3 --duration-s 0.001", &[]);
     assert_one_line_error(&o, &["duration_s", "shorter than one IMU sample"]);
-    let o = run(&["campaign", "--runs", "3", "--set", "run_index=4"]);
+    let o = run_line("campaign --runs 3 --set run_index=4", &[]);
     assert_one_line_error(&o, &["run_index"]);
     let o = run(&["campaign", "--runs", "3", "--only", "gyros,wheels"]);
     assert_one_line_error(&o, &["--only", "wheels"]);
-    let o = run(&["campaign", "--bogus"]);
+    let o = run_line("campaign --bogus", &[]);
     assert_one_line_error(&o, &["--bogus"]);
     assert!(entries(&d).is_empty(), "left behind: {:?}", entries(&d));
 }
@@ -127,46 +74,20 @@ fn unwritable_destinations_fail_before_any_work() {
     let file = d.join("plain-file");
     std::fs::write(&file, b"x").unwrap();
     let below = file.join("out");
-    let o = run(&[
-        "reproduce",
-        "--runs",
-        "2",
-        "--duration-s",
-        "0.1",
-        "--out",
-        below.to_str().unwrap(),
-    ]);
+    let o = run_line("reproduce --runs 2 --duration-s 0.1 --out {}", &[&below]);
     assert_one_line_error(&o, &["--out", "cannot write"]);
-    let o = run(&[
-        "campaign",
-        "--runs",
-        "2",
-        "--duration-s",
-        "0.1",
-        "--dump-final",
-        below.to_str().unwrap(),
-    ]);
+    let o = run_line(
+        "campaign --runs 2 --duration-s 0.1 --dump-final {}",
+        &[&below],
+    );
     assert_one_line_error(&o, &["--dump-final", "cannot write"]);
-    let o = run(&[
-        "reproduce",
-        "--runs",
-        "2",
-        "--duration-s",
-        "0.1",
-        "--out",
-        file.to_str().unwrap(),
-    ]);
+    let o = run_line("reproduce --runs 2 --duration-s 0.1 --out {}", &[&file]);
     assert_one_line_error(&o, &["--out", "not a directory"]);
     let missing_parent = d.join("no").join("such").join("dir");
-    let o = run(&[
-        "campaign",
-        "--runs",
-        "2",
-        "--duration-s",
-        "0.1",
-        "--out",
-        missing_parent.to_str().unwrap(),
-    ]);
+    let o = run_line(
+        "campaign --runs 2 --duration-s 0.1 --out {}",
+        &[&missing_parent],
+    );
     assert_one_line_error(&o, &["--out"]);
     assert_eq!(entries(&d), vec!["plain-file".to_string()]);
 }
@@ -176,20 +97,10 @@ fn campaign_writes_complete_outputs_and_matches_the_library_run_by_run() {
     let d = scratch("good");
     let out_dir = d.join("out");
     let dump = d.join("final.json");
-    let o = run(&[
-        "campaign",
-        "--runs",
-        "20",
-        "--duration-s",
-        "1",
-        "--seed",
-        "7",
-        "--out",
-        out_dir.to_str().unwrap(),
-        "--dump-final",
-        dump.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    ok(run_line(
+        "campaign --runs 20 --duration-s 1 --seed 7 --out {} --dump-final {}",
+        &[&out_dir, &dump],
+    ));
     assert_eq!(
         entries(&d),
         vec!["final.json".to_string(), "out".to_string()]
@@ -218,16 +129,10 @@ fn campaign_writes_complete_outputs_and_matches_the_library_run_by_run() {
         assert_eq!(r["pos_err_d_m"].as_f64(), Some(e.z), "run {i}");
     }
     // Writing into an existing directory replaces the files and leaves no staging directory.
-    let o = run(&[
-        "campaign",
-        "--runs",
-        "5",
-        "--duration-s",
-        "0.5",
-        "--out",
-        out_dir.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    ok(run_line(
+        "campaign --runs 5 --duration-s 0.5 --out {}",
+        &[&out_dir],
+    ));
     assert_eq!(
         entries(&out_dir),
         vec!["summary.json".to_string(), "timeseries.csv".to_string()]
@@ -246,25 +151,12 @@ fn thread_count_does_not_change_the_summary() {
     let d = scratch("threads");
     let summary = |threads: &str| -> serde_json::Value {
         let dir = d.join(format!("t{threads}"));
-        let o = run(&[
-            "campaign",
-            "--runs",
-            "40",
-            "--duration-s",
-            "2",
-            "--threads",
-            threads,
-            "--out",
-            dir.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let mut v: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+        ok(run_line(
+            &format!("campaign --runs 40 --duration-s 2 --threads {threads} --out {{}}"),
+            &[&dir],
+        ));
         // What legitimately differs between the two invocations.
-        for k in ["threads", "compute_time_s", "command"] {
-            v.as_object_mut().unwrap().remove(k);
-        }
-        v
+        summary_without(&dir, &["threads", "compute_time_s", "command"])
     };
     let one = summary("1");
     assert_eq!(one, summary("2"));
@@ -279,25 +171,23 @@ fn every_simd_path_writes_the_same_summary_and_names_itself() {
     let d = scratch("simd");
     let summary = |path: SimdPath| -> serde_json::Value {
         let dir = d.join(path.name());
-        let o = bin()
+        let o = ok(bin()
             .env("INSCOAST_SIMD", path.name())
             .args(["campaign", "--runs", "21", "--duration-s", "2", "--out"])
             .arg(&dir)
             .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            .unwrap());
         let stdout = String::from_utf8_lossy(&o.stdout);
         assert!(
             stdout.contains(&format!("{} SIMD path", path.name())),
             "{stdout}"
         );
-        let mut v: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+        let mut v = summary_without(&dir, &["compute_time_s", "command"]);
         assert_eq!(v["simd_path"], path.name());
         assert_eq!(v["simd_lanes"], path.lanes());
-        for k in ["compute_time_s", "command", "simd_path", "simd_lanes"] {
-            v.as_object_mut().unwrap().remove(k);
-        }
+        let m = v.as_object_mut().unwrap();
+        m.remove("simd_path");
+        m.remove("simd_lanes");
         v
     };
     let base = summary(SimdPath::Sse2);
@@ -316,16 +206,10 @@ fn every_simd_path_writes_the_same_summary_and_names_itself() {
 fn reproduce_writes_summary_csv_and_figures() {
     let d = scratch("reproduce");
     let out_dir = d.join("out");
-    let o = run(&[
-        "reproduce",
-        "--runs",
-        "24",
-        "--duration-s",
-        "2",
-        "--out",
-        out_dir.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = ok(run_line(
+        "reproduce --runs 24 --duration-s 2 --out {}",
+        &[&out_dir],
+    ));
     let stdout = String::from_utf8_lossy(&o.stdout);
     for needle in [
         "initial velocity",
@@ -366,13 +250,13 @@ fn reproduce_writes_summary_csv_and_figures() {
 
 #[test]
 fn help_explains_units() {
-    let o = run(&["campaign", "--help"]);
+    let o = run_line("campaign --help", &[]);
     assert!(o.status.success());
     let h = String::from_utf8_lossy(&o.stdout);
     for needle in ["(s)", "--set", "NAME=VALUE", "--only", "--dump-final"] {
         assert!(h.contains(needle), "help lacks {needle:?}");
     }
-    let o = run(&["params"]);
+    let o = run_line("params", &[]);
     let t = String::from_utf8_lossy(&o.stdout);
     assert!(t.contains("gyro_gm_tau_s") && t.contains("deg/s"), "{t}");
 }
@@ -380,13 +264,7 @@ fn help_explains_units() {
 #[test]
 fn calibration_says_when_the_target_cannot_be_reached() {
     // With a hundredfold weaker gyro drive no τ gives the study's 13.1 m.
-    let o = run(&[
-        "calibrate",
-        "--runs",
-        "8",
-        "--set",
-        "gyro_gm_drive_dps=0.0005",
-    ]);
+    let o = run_line("calibrate --runs 8 --set gyro_gm_drive_dps=0.0005", &[]);
     assert_one_line_error(&o, &["gyro_gm_tau_s", "13.1", "outside"]);
 }
 
@@ -394,14 +272,10 @@ fn calibration_says_when_the_target_cannot_be_reached() {
 fn covariance_prints_the_closed_form_for_initial_velocity() {
     // Initial velocity alone: σ_r = σ_v·t well inside the Schuler period — 0.004 m/s × 20 s
     // horizontally, 0.01 m/s × 20 s vertically.
-    let o = run(&[
-        "covariance",
-        "--only",
-        "init_velocity",
-        "--interval-s",
-        "10",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = ok(run_line(
+        "covariance --only init_velocity --interval-s 10",
+        &[],
+    ));
     let text = String::from_utf8_lossy(&o.stdout);
     let last = text
         .lines()
@@ -417,6 +291,6 @@ fn covariance_prints_the_closed_form_for_initial_velocity() {
         "{last}"
     );
     assert!((cells[3] - 0.2).abs() < 1e-4, "{last}");
-    let o = run(&["covariance", "--set", "gyro_gm_tau_s=0"]);
+    let o = run_line("covariance --set gyro_gm_tau_s=0", &[]);
     assert_one_line_error(&o, &["gyro_gm_tau_s", ">= 0.001"]);
 }

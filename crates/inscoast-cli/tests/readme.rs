@@ -14,12 +14,10 @@
 //! Earth-rate terms and the sampling of the bias, together < 0.5 % of σ at 20 s, below
 //! 0.1 SE.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_inscoast"))
-}
+use common::{bin, ok, run_line};
+use std::path::{Path, PathBuf};
 
 fn readme() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md")
@@ -279,20 +277,10 @@ fn unit_detection_needs_a_number_and_a_unit() {
 fn the_summary_json_table_names_every_key_written() {
     let d = std::env::temp_dir().join(format!("inscoast-readme-summary-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
-    let o = bin()
-        .args([
-            "reproduce",
-            "--runs",
-            "2",
-            "--duration-s",
-            "1",
-            "--no-figures",
-            "--out",
-        ])
-        .arg(&d)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    ok(run_line(
+        "reproduce --runs 2 --duration-s 1 --no-figures --out {}",
+        &[&d],
+    ));
     let doc: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.join("summary.json")).unwrap()).unwrap();
     let mut written: Vec<String> = doc.as_object().unwrap().keys().cloned().collect();

@@ -4,32 +4,9 @@
 //! one line on stderr naming the variable, the value and the rule, and a non-zero exit code
 //! that is not a panic's.
 
-use std::process::{Command, Output};
+mod common;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_inscoast"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
-
-fn assert_one_line_error(out: &Output, needles: &[&str]) {
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(
-        out.status.code(),
-        Some(1),
-        "exit status {:?}: {err}",
-        out.status
-    );
-    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err:?}");
-    for n in needles {
-        assert!(err.contains(n), "{err:?} does not name {n:?}");
-    }
-    assert!(
-        !err.contains("panicked") && !err.contains("internal error"),
-        "{err}"
-    );
-}
+use common::{assert_refused, run, run_line};
 
 #[test]
 fn overflowing_noise_and_bias_are_refused_before_any_run() {
@@ -56,15 +33,15 @@ fn overflowing_noise_and_bias_are_refused_before_any_run() {
         ),
     ] {
         let o = run(&["campaign", "--runs", "5", "--set", set]);
-        assert_one_line_error(&o, &needles);
+        assert_refused(&o, &needles);
     }
 }
 
 #[test]
 fn a_campaign_that_fits_in_neither_layout_is_refused_with_the_memory_needed() {
     // 10⁷ runs over 10⁸ output times: neither the series nor every run's state fits.
-    let o = run(&["campaign", "--runs", "10000000", "--duration-s", "1e7"]);
-    assert_one_line_error(
+    let o = run_line("campaign --runs 10000000 --duration-s 1e7", &[]);
+    assert_refused(
         &o,
         &[
             "runs = 10000000",
@@ -80,22 +57,11 @@ fn a_campaign_that_fits_in_neither_layout_is_refused_with_the_memory_needed() {
 fn a_campaign_whose_errors_outgrow_f64_is_refused_not_reported() {
     let dir = std::env::temp_dir().join(format!("inscoast-outgrow-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let o = run(&[
-        "campaign",
-        "--out",
-        dir.to_str().unwrap(),
-        "--runs",
-        "4",
-        "--duration-s",
-        "1000000",
-        "--output-interval-s",
-        "1000",
-        "--set",
-        "imu_rate_hz=1",
-        "--set",
-        "gyro_bias_x_dps=100",
-    ]);
-    assert_one_line_error(
+    let o = run_line(
+        "campaign --out {} --runs 4 --duration-s 1000000 --output-interval-s 1000 --set imu_rate_hz=1 --set gyro_bias_x_dps=100",
+        &[&dir],
+    );
+    assert_refused(
         &o,
         &[
             "position error",
@@ -119,8 +85,8 @@ fn a_campaign_whose_errors_outgrow_f64_is_refused_not_reported() {
 
 #[test]
 fn a_covariance_table_beyond_the_horizon_or_too_long_is_refused() {
-    let o = run(&["covariance", "--duration-s", "1e7"]);
-    assert_one_line_error(&o, &["--duration-s 10000000", "86400", "horizon"]);
-    let o = run(&["covariance", "--duration-s", "1000", "--interval-s", "1e-6"]);
-    assert_one_line_error(&o, &["--interval-s 0.000001", "rows"]);
+    let o = run_line("covariance --duration-s 1e7", &[]);
+    assert_refused(&o, &["--duration-s 10000000", "86400", "horizon"]);
+    let o = run_line("covariance --duration-s 1000 --interval-s 1e-6", &[]);
+    assert_refused(&o, &["--interval-s 0.000001", "rows"]);
 }

@@ -1,20 +1,10 @@
 //! The campaign at any scale: partials of run ranges merged by `inscoast campaign --merge`
 //! give the files one machine writes, and a coast of any length streams its time series.
 
+mod common;
+
+use common::{assert_refused, ok, run, run_line, summary_without};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_inscoast"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
-
-fn ok(o: Output) -> Output {
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    o
-}
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("inscoast-scale-{}-{name}", std::process::id()));
@@ -26,13 +16,7 @@ fn tmp(name: &str) -> PathBuf {
 /// summary.json without the three fields that describe the invocation (its command line,
 /// its compute time, its thread count), parsed.
 fn summary(dir: &Path) -> serde_json::Value {
-    let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
-    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let m = v.as_object_mut().unwrap();
-    for k in ["command", "compute_time_s", "threads"] {
-        assert!(m.remove(k).is_some(), "summary.json has no {k}");
-    }
-    v
+    summary_without(dir, &["command", "compute_time_s", "threads"])
 }
 
 /// Three partials (one of them ending off a block edge), merged in a shuffled order, give
@@ -40,32 +24,22 @@ fn summary(dir: &Path) -> serde_json::Value {
 /// gap, an overlap and a partial of another seed are refused in one line.
 #[test]
 fn partials_merge_into_the_files_one_machine_writes() {
-    let config = ["--duration-s", "3", "--seed", "11", "--off", "gyro_white"];
+    let config = "--duration-s 3 --seed 11 --off gyro_white";
     let one = tmp("one");
-    ok(run(&[
-        &["campaign", "--runs", "2100", "--out", one.to_str().unwrap()][..],
-        &config[..],
-    ]
-    .concat()));
+    ok(run_line(
+        &format!("campaign --runs 2100 --out {{}} {config}"),
+        &[&one],
+    ));
     let parts: Vec<PathBuf> = (0..3).map(|i| tmp(&format!("p{i}.bin"))).collect();
     for (range, file, threads) in [
         ("0..1024", &parts[0], "1"),
         ("1024..2048", &parts[1], "2"),
         ("2048..2100", &parts[2], "1"),
     ] {
-        ok(run(&[
-            &[
-                "campaign",
-                "--run-range",
-                range,
-                "--partial",
-                file.to_str().unwrap(),
-                "--threads",
-                threads,
-            ][..],
-            &config[..],
-        ]
-        .concat()));
+        ok(run_line(
+            &format!("campaign --run-range {range} --partial {{}} --threads {threads} {config}"),
+            &[file],
+        ));
     }
     let merged = tmp("merged");
     let p = |i: usize| parts[i].to_str().unwrap();
@@ -88,27 +62,13 @@ fn partials_merge_into_the_files_one_machine_writes() {
         (vec![p(1), p(2)], "start at run 0"),
     ] {
         let o = run(&[&["campaign", "--merge"][..], &files[..]].concat());
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(1), "{err}");
-        assert!(
-            err.contains(needle) && err.trim_end().lines().count() == 1,
-            "{err}"
-        );
+        assert_refused(&o, &[needle]);
     }
     let other = tmp("other.bin");
-    ok(run(&[
-        "campaign",
-        "--run-range",
-        "0..1024",
-        "--partial",
-        other.to_str().unwrap(),
-        "--duration-s",
-        "3",
-        "--seed",
-        "12",
-        "--off",
-        "gyro_white",
-    ]));
+    ok(run_line(
+        "campaign --run-range 0..1024 --partial {} --duration-s 3 --seed 12 --off gyro_white",
+        &[&other],
+    ));
     let o = run(&["campaign", "--merge", other.to_str().unwrap(), p(1), p(2)]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("parameters differ"), "{err}");
@@ -129,17 +89,10 @@ fn a_long_perfect_sensor_coast_streams_its_time_series() {
                accel_turn_on,gyro_scale_factor,accel_scale_factor,gyro_misalignment,\
                accel_misalignment,gyro_rate_random_walk,accel_rate_random_walk";
     let dir = tmp("long");
-    ok(run(&[
-        "campaign",
-        "--runs",
-        "1",
-        "--duration-s",
-        "20000",
-        "--off",
-        off,
-        "--out",
-        dir.to_str().unwrap(),
-    ]));
+    ok(run_line(
+        &format!("campaign --runs 1 --duration-s 20000 --off {off} --out {{}}"),
+        &[&dir],
+    ));
     let text = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
     assert_eq!(text.lines().count(), 1 + 200_001);
     let last = text.lines().last().unwrap();
