@@ -57,7 +57,7 @@ pub fn rayleigh_max_quantile(mean: f64, n: u64, p: f64) -> f64 {
     sigma * (2.0 * x).sqrt()
 }
 
-struct Eval<'a> {
+struct TauEvaluator<'a> {
     p: &'a Parameters,
     parameter: &'static str,
     scenario: Scenario,
@@ -65,9 +65,9 @@ struct Eval<'a> {
     count: usize,
 }
 
-impl Eval<'_> {
+impl TauEvaluator<'_> {
     /// (mean, max, σ) of the final horizontal error at τ.
-    fn at(&mut self, tau_s: f64) -> Result<(f64, f64, f64)> {
+    fn final_horizontal_at(&mut self, tau_s: f64) -> Result<(f64, f64, f64)> {
         let mut p = self.p.clone();
         p.set(self.parameter, Value::Real(tau_s))?;
         let cfg = scenario_config(&p, &self.scenario)?;
@@ -88,7 +88,7 @@ impl Eval<'_> {
         let mut side = 0;
         for _ in 0..60 {
             let c = (a * fb - b * fa) / (fb - fa);
-            let fc = self.at(c.exp())?.0 - target;
+            let fc = self.final_horizontal_at(c.exp())?.0 - target;
             if fc.abs() <= 1e-6 * target || (b - a).abs() < 1e-7 {
                 return Ok(Some(c.exp()));
             }
@@ -125,7 +125,7 @@ pub fn fit(
         .mean_h_m
         .zip(row.max_h_m)
         .with_context(|| format!("the study gives no mean/max for {scenario}"))?;
-    let mut e = Eval {
+    let mut e = TauEvaluator {
         p,
         parameter,
         scenario: Scenario::by_name(scenario).with_context(|| format!("no scenario {scenario}"))?,
@@ -134,8 +134,8 @@ pub fn fit(
     };
     // Only the final time matters here.
     e.spec.output_interval_s = study::DURATION_S;
-    let lo = (TAU_MIN_S, e.at(TAU_MIN_S)?.0);
-    let hi = (TAU_MAX_S, e.at(TAU_MAX_S)?.0);
+    let lo = (TAU_MIN_S, e.final_horizontal_at(TAU_MIN_S)?.0);
+    let hi = (TAU_MAX_S, e.final_horizontal_at(TAU_MAX_S)?.0);
     let tau = e.solve(target, (lo, hi))?.with_context(|| {
         format!(
             "{parameter}: the {scenario} mean horizontal error at {} s runs from {:.4} m (τ = {TAU_MIN_S} s) to {:.4} m (τ = {TAU_MAX_S} s); the study's {target} m is outside it under this noise reading",
@@ -144,13 +144,13 @@ pub fn fit(
             hi.1
         )
     })?;
-    let (mean, max_all, sd) = e.at(tau)?;
+    let (mean, max_all, sd) = e.final_horizontal_at(tau)?;
     let max = if runs == study::RUNS {
         max_all
     } else {
         let keep = e.spec.runs;
         e.spec.runs = study::RUNS;
-        let max = e.at(tau)?.1;
+        let max = e.final_horizontal_at(tau)?.1;
         e.spec.runs = keep;
         max
     };

@@ -183,7 +183,7 @@ pub fn coast_time_s(cfg: &ModelConfig, limit_m: f64, risk: f64, max_s: f64) -> R
 
 /// The outcome of the inverse search for one group.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Scale {
+pub enum ScaleOutcome {
     /// The largest k, and the companion's probability there.
     Found { k: f64, p: f64 },
     /// Even k = 0 (the group removed) leaves P above the risk: the other sources alone fail.
@@ -201,18 +201,18 @@ pub fn largest_scale(
     coast_s: f64,
     risk: f64,
     k_max: f64,
-) -> Result<Scale> {
+) -> Result<ScaleOutcome> {
     let pred = predict(cfg, &[coast_s], cfg.sources)?;
     let g = group.sources();
     let p = |k: f64| combined(&pred, 0, g, k).prob_horizontal_exceeds(limit_m);
     let p0 = p(0.0);
     if p0 > risk {
-        return Ok(Scale::Unreachable {
+        return Ok(ScaleOutcome::Unreachable {
             p_without_group: p0,
         });
     }
     if p(k_max) <= risk {
-        return Ok(Scale::AtLeast { k_max, p: p(k_max) });
+        return Ok(ScaleOutcome::AtLeast { k_max, p: p(k_max) });
     }
     let (mut lo, mut hi) = (0.0, k_max);
     while hi - lo > 1e-4 * hi.max(1e-6) {
@@ -223,7 +223,7 @@ pub fn largest_scale(
             lo = mid;
         }
     }
-    Ok(Scale::Found { k: lo, p: p(lo) })
+    Ok(ScaleOutcome::Found { k: lo, p: p(lo) })
 }
 
 /// An estimate of P(the horizontal error crosses L by T) from the nonlinear model.

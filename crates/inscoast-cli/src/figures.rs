@@ -290,7 +290,7 @@ fn runs_figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, r: &ScenarioRes
 }
 
 /// Equal-width bins over [lo, hi]: counts per bin.
-fn bin(values: &[f64], lo: f64, hi: f64, n: usize) -> Vec<u64> {
+fn histogram_counts(values: &[f64], lo: f64, hi: f64, n: usize) -> Vec<u64> {
     let mut c = vec![0u64; n];
     let w = (hi - lo) / n as f64;
     for &v in values {
@@ -337,7 +337,7 @@ fn ned_figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, r: &ScenarioResu
             .max(1e-9);
         let (lo, hi) = (mean - half, mean + half);
         let nb = ((v.len() as f64).sqrt() as usize).clamp(10, 60);
-        let counts = bin(&v, lo, hi, nb);
+        let counts = histogram_counts(&v, lo, hi, nb);
         let w = (hi - lo) / nb as f64;
         let pdf = |x: f64| {
             v.len() as f64 * w * (-(x - mean).powi(2) / (2.0 * sd * sd)).exp()
@@ -426,7 +426,10 @@ fn attitude_vs_gyro_figure<DB: DrawingBackend>(
         * 1.05;
     let nb = 50;
     let w = hi / nb as f64;
-    let (ca, cg) = (bin(&a, 0.0, hi, nb), bin(&g, 0.0, hi, nb));
+    let (ca, cg) = (
+        histogram_counts(&a, 0.0, hi, nb),
+        histogram_counts(&g, 0.0, hi, nb),
+    );
     let y_max = ca.iter().chain(&cg).copied().max().unwrap_or(1) as f64 * 1.2;
     let t = att.stats.final_time_s();
     let mut chart = ChartBuilder::on(&root)

@@ -269,7 +269,7 @@ fn coast_panels<DB: DrawingBackend>(
 }
 
 /// Trade-space grid: coast time at the first limit for each (ARW, BI) cell.
-pub struct Trade {
+pub struct TradeSpace {
     pub arw: Vec<f64>,
     pub bi: Vec<f64>,
     /// `coast[i][j]`: ARW i, BI j: `None` where no Gauss–Markov bias reproduces the floor
@@ -289,7 +289,7 @@ fn cell_corr_time_s(arw_deg_rth: f64, floor_dph: f64) -> f64 {
 /// Coast time over a log grid of gyro ARW and bias instability (noise_model = 1; the
 /// accelerometer terms of `p`, or the table's datasheet defaults when `p` uses Table 2; the
 /// other errors of `p`).
-pub fn trade_space(p: &Parameters, q: &Question, n: usize) -> Result<Trade> {
+pub fn trade_space(p: &Parameters, q: &Question, n: usize) -> Result<TradeSpace> {
     use rayon::prelude::*;
     let logspace = |lo: f64, hi: f64| -> Vec<f64> {
         (0..n)
@@ -333,7 +333,7 @@ pub fn trade_space(p: &Parameters, q: &Question, n: usize) -> Result<Trade> {
                 .collect::<Result<Vec<_>>>()
         })
         .collect::<Result<Vec<_>>>()?;
-    Ok(Trade { arw, bi, coast })
+    Ok(TradeSpace { arw, bi, coast })
 }
 
 fn band_color(t: f64, lo: f64, hi: f64) -> RGBColor {
@@ -350,7 +350,7 @@ fn band_color(t: f64, lo: f64, hi: f64) -> RGBColor {
 
 fn trade_panel<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
-    tr: &Trade,
+    tr: &TradeSpace,
     pts: &[PresetPoint],
     q: &Question,
 ) -> Result<()> {

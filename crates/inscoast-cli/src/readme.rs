@@ -38,10 +38,6 @@ pub fn write_block(file: &Path, name: &str, body: &str) -> Result<()> {
     Ok(())
 }
 
-fn opt(x: Option<f64>, digits: usize) -> String {
-    x.map_or("—".into(), |v| format!("{v:.digits$}"))
-}
-
 /// Decimals for a metre value in the table: centimetres from 1 m up, millimetres below.
 fn digits(x: f64) -> usize {
     if x >= 1.0 { 2 } else { 3 }
@@ -93,7 +89,7 @@ pub fn reproduced(p: &Parameters, results: &[ScenarioResult]) -> String {
                 ),
             ),
             None => (
-                opt(row.and_then(|r| r.mean_h_m), 2),
+                crate::report::optional_number(row.and_then(|r| r.mean_h_m), 2),
                 format!("{:.*}{fitted}", digits(h.mean), h.mean),
             ),
         };
@@ -101,7 +97,7 @@ pub fn reproduced(p: &Parameters, results: &[ScenarioResult]) -> String {
             o,
             "| {} | {study_mean} | {mean} | {} | {:.*} |",
             r.scenario.label,
-            opt(row.and_then(|r| r.max_h_m), 2),
+            crate::report::optional_number(row.and_then(|r| r.max_h_m), 2),
             digits(h.max),
             h.max,
         );

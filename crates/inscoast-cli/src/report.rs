@@ -45,7 +45,7 @@ pub struct Distribution {
 
 /// A signed error component (north, east or down) over the runs at one time (m).
 #[derive(Serialize)]
-pub struct Signed {
+pub struct SignedErrorStats {
     /// Mean over the runs (m).
     pub mean_m: f64,
     /// Standard deviation (m).
@@ -60,7 +60,7 @@ pub struct Signed {
 
 /// The Jarque–Bera normality test of one component at the final time.
 #[derive(Serialize)]
-pub struct JbReport {
+pub struct JarqueBeraReport {
     /// The JB statistic n/6 (S² + (K − 3)²/4).
     pub statistic: f64,
     /// Its asymptotic χ²(2) p-value.
@@ -121,13 +121,13 @@ pub struct ScenarioSummary {
     /// |down error| at the final time.
     pub vertical_final: Distribution,
     /// North error at the final time.
-    pub north_final: Signed,
+    pub north_final: SignedErrorStats,
     /// East error at the final time.
-    pub east_final: Signed,
+    pub east_final: SignedErrorStats,
     /// Down error at the final time.
-    pub down_final: Signed,
+    pub down_final: SignedErrorStats,
     /// `[name, test]` pairs for north, east and down at the final time.
-    pub jarque_bera_final: [(&'static str, JbReport); 3],
+    pub jarque_bera_final: [(&'static str, JarqueBeraReport); 3],
     /// 3-D RMS position error √(rms_N² + rms_E² + rms_D²) at t = 0 and at the final time (m).
     pub rms_3d_initial_m: f64,
     /// 3-D RMS position error at the final time (m).
@@ -165,8 +165,8 @@ pub fn rms_3d(t: &TimeStats) -> f64 {
         .sqrt()
 }
 
-fn signed(m: &Moments) -> Signed {
-    Signed {
+fn signed(m: &Moments) -> SignedErrorStats {
+    SignedErrorStats {
         mean_m: m.mean,
         std_m: m.std_dev(),
         rms_m: m.rms(),
@@ -175,8 +175,8 @@ fn signed(m: &Moments) -> Signed {
     }
 }
 
-fn jb(j: &JarqueBera) -> JbReport {
-    JbReport {
+fn jarque_bera_report(j: &JarqueBera) -> JarqueBeraReport {
+    JarqueBeraReport {
         statistic: j.statistic,
         p_value: j.p_value,
         reject_at_5_percent: j.rejects(JB_ALPHA),
@@ -222,7 +222,11 @@ impl ScenarioResult {
             north_final: signed(f.get(Component::North)),
             east_final: signed(f.get(Component::East)),
             down_final: signed(f.get(Component::Down)),
-            jarque_bera_final: [("north", jb(&n)), ("east", jb(&e)), ("down", jb(&d))],
+            jarque_bera_final: [
+                ("north", jarque_bera_report(&n)),
+                ("east", jarque_bera_report(&e)),
+                ("down", jarque_bera_report(&d)),
+            ],
             rms_3d_initial_m: rms_3d(&st.series[0]),
             rms_3d_final_m: rms_3d(f),
             crossings: st.crossings.iter().map(crossing).collect(),
@@ -278,11 +282,12 @@ pub fn csv_row(t: &TimeStats) -> String {
     s
 }
 
-fn opt(x: Option<f64>, digits: usize) -> String {
+/// `x` with `digits` decimals, or a dash where there is none.
+pub fn optional_number(x: Option<f64>, digits: usize) -> String {
     x.map_or("—".into(), |v| format!("{v:.digits$}"))
 }
 
-fn first(c: &Crossing) -> String {
+fn first_crossing(c: &Crossing) -> String {
     match (c.first_time_s(), c.first_run()) {
         (Some(t), Some(r)) => format!("{t:.2} s (run {r})"),
         _ => "never".into(),
@@ -310,9 +315,9 @@ pub fn tables(results: &[ScenarioResult]) -> String {
             o,
             "{:<18} {:>10} {:>10.3} {:>10} {:>10.3} {:>9.3} {:>9.3} {:>9.3}",
             r.scenario.label,
-            opt(row.and_then(|r| r.mean_h_m), 2),
+            optional_number(row.and_then(|r| r.mean_h_m), 2),
             h.mean,
-            opt(row.and_then(|r| r.max_h_m), 2),
+            optional_number(row.and_then(|r| r.max_h_m), 2),
             h.max,
             h.min,
             f.horizontal_quantile_m(0.5),
@@ -380,7 +385,7 @@ pub fn tables(results: &[ScenarioResult]) -> String {
             .iter()
             .filter(|c| c.axis == Axis::Horizontal)
         {
-            let _ = write!(o, " {:>20}", first(c));
+            let _ = write!(o, " {:>20}", first_crossing(c));
         }
         for c in r
             .stats

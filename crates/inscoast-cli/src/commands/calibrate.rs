@@ -1,7 +1,7 @@
 //! `inscoast calibrate`: runs the fit of [`crate::calibrate`] for both time constants and
 //! prints it, into the README block and a JSON file on request.
 
-use super::{Common, base_parameters, pool, runs_parser};
+use super::{CommonArgs, base_parameters, pool, runs_parser};
 use crate::output::StagedFile;
 use crate::{calibrate, readme, study};
 use anyhow::{Result, anyhow};
@@ -23,7 +23,7 @@ pub struct CalibrateArgs {
     #[arg(long, value_name = "FILE")]
     pub readme: Option<PathBuf>,
     #[command(flatten)]
-    pub common: Common,
+    pub common: CommonArgs,
 }
 
 pub fn run(a: CalibrateArgs) -> Result<()> {

@@ -3,7 +3,7 @@
 //! error.
 
 use super::{
-    Common, MAX_RECORDED_FINALS, base_parameters, partial, pool, runs_parser, seconds_parser,
+    CommonArgs, MAX_RECORDED_FINALS, base_parameters, partial, pool, runs_parser, seconds_parser,
     simd_name, spec,
 };
 use crate::output::{StagedFile, Staging};
@@ -54,7 +54,7 @@ pub struct CampaignArgs {
     #[arg(long, value_name = "FILE", num_args = 1.., conflicts_with_all = ["run_range", "dump_final"])]
     pub merge: Vec<PathBuf>,
     #[command(flatten)]
-    pub common: Common,
+    pub common: CommonArgs,
 }
 
 pub fn run(a: CampaignArgs) -> Result<()> {
@@ -74,7 +74,7 @@ pub fn run(a: CampaignArgs) -> Result<()> {
     let scenario = params::selection(a.only.as_ref(), a.off.as_ref());
     let mut sp = spec(a.runs, a.duration_s, a.output_interval_s);
     if let (Some(range), Some(file)) = (&a.run_range, &a.partial) {
-        let inputs = partial::Inputs {
+        let inputs = partial::CampaignInputs {
             seed: a.common.seed,
             set: a.common.set.iter().map(ToString::to_string).collect(),
             imu: a.common.imu.clone(),

@@ -3,7 +3,7 @@
 //! [`inscoast::covariance::predict`]. No random numbers: the numbers are the linearised
 //! model's exact moments, the reference the Monte Carlo is checked against.
 
-use super::{Common, base_parameters, seconds_parser};
+use super::{CommonArgs, base_parameters, seconds_parser};
 use crate::{params, study};
 use anyhow::{Result, anyhow};
 use clap::Args;
@@ -137,7 +137,7 @@ pub struct CovarianceArgs {
     #[arg(long, value_name = "LIST", value_parser = params::source_list)]
     pub off: Option<params::SourceList>,
     #[command(flatten)]
-    pub common: Common,
+    pub common: CommonArgs,
 }
 
 pub fn run(a: CovarianceArgs) -> Result<()> {

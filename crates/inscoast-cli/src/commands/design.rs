@@ -2,7 +2,9 @@
 //! search itself (coast time, largest scale, confirmation) is [`crate::design`].
 
 use super::{checked, imu};
-use crate::design::{Group, MonteCarlo, RiskEstimator, Scale, coast_time_s, largest_scale, scaled};
+use crate::design::{
+    Group, MonteCarlo, RiskEstimator, ScaleOutcome, coast_time_s, largest_scale, scaled,
+};
 use crate::study;
 use anyhow::{Result, anyhow};
 use inscoast::imu_spec::PRESETS;
@@ -68,8 +70,8 @@ pub fn preset_table_markdown(
             o,
             "| `{name}` | {} | {} | {} |",
             pr.grade,
-            sig(sheet.gyro_arw_deg_rth),
-            sig(sheet.gyro_floor_dph)
+            three_significant_digits(sheet.gyro_arw_deg_rth),
+            three_significant_digits(sheet.gyro_floor_dph)
         );
         for t in ts {
             let _ = write!(o, " {} |", fmt_time(t, max_s));
@@ -80,7 +82,7 @@ pub fn preset_table_markdown(
 }
 
 /// Three significant digits.
-pub fn sig(x: f64) -> String {
+pub fn three_significant_digits(x: f64) -> String {
     if x == 0.0 {
         return "0".into();
     }
@@ -123,17 +125,17 @@ pub fn group_answer(
         group.parameters(p.noise_model).join(", ")
     );
     match &scale {
-        Scale::Unreachable { p_without_group } => {
+        ScaleOutcome::Unreachable { p_without_group } => {
             let _ = writeln!(
                 o,
                 "  not reachable: without any {} error the other sources alone give P = {p_without_group:.3e} > {risk:e}",
                 group.name()
             );
         }
-        Scale::AtLeast { k_max, p } => {
+        ScaleOutcome::AtLeast { k_max, p } => {
             let _ = writeln!(o, "  k ≥ {k_max} (the search bound): P = {p:.3e} there");
         }
-        Scale::Found { k, p: pk } => {
+        ScaleOutcome::Found { k, p: pk } => {
             let q = scaled(p, group, *k)?;
             let qcfg = Arc::new(ModelConfig::new(&q)?);
             let _ = writeln!(o, "  covariance companion: k = {k:.4}, P = {pk:.3e}");
@@ -142,18 +144,18 @@ pub fn group_answer(
                 let _ = writeln!(
                     o,
                     "  that sensor in datasheet terms: gyro ARW {} °/√h, gyro floor {} °/h, accel VRW {} m/s/√h, accel floor {} µg",
-                    sig(sheet.gyro_arw_deg_rth),
-                    sig(sheet.gyro_floor_dph),
-                    sig(sheet.accel_vrw_mps_rth),
-                    sig(sheet.accel_floor_ug)
+                    three_significant_digits(sheet.gyro_arw_deg_rth),
+                    three_significant_digits(sheet.gyro_floor_dph),
+                    three_significant_digits(sheet.accel_vrw_mps_rth),
+                    three_significant_digits(sheet.accel_floor_ug)
                 );
             } else {
                 let _ = writeln!(
                     o,
                     "  initial attitude σ: roll {} °, pitch {} °, yaw {} °",
-                    sig(q.init_roll_sigma_deg),
-                    sig(q.init_pitch_sigma_deg),
-                    sig(q.init_yaw_sigma_deg)
+                    three_significant_digits(q.init_roll_sigma_deg),
+                    three_significant_digits(q.init_pitch_sigma_deg),
+                    three_significant_digits(q.init_yaw_sigma_deg)
                 );
             }
             let r = estimator.estimate(&qcfg, limit_m, coast_s)?;
@@ -272,7 +274,7 @@ pub struct DesignArgs {
     #[arg(long, value_name = "DIR")]
     out: Option<std::path::PathBuf>,
     #[command(flatten)]
-    common: super::Common,
+    common: super::CommonArgs,
 }
 
 /// Runs `inscoast design`; returns the text to print.

@@ -34,7 +34,7 @@ const DEG: f64 = std::f64::consts::PI / 180.0;
 const G: f64 = inscoast::earth::G0_MPS2;
 
 /// Datasheet-equivalent terms of any configuration (°/√h, °/h floor at 1.89 T, m/s/√h, µg).
-pub struct Equivalent {
+pub struct DatasheetTerms {
     pub gyro_arw_deg_rth: f64,
     pub gyro_floor_dph: f64,
     pub accel_vrw_mps_rth: f64,
@@ -51,9 +51,9 @@ fn floor(x: &Processes) -> f64 {
 
 /// What a configuration's processes look like in datasheet terms (for the study's Table 2
 /// sensor these are computed, not cited).
-pub fn equivalent(cfg: &ModelConfig) -> Equivalent {
+pub fn equivalent(cfg: &ModelConfig) -> DatasheetTerms {
     let (g, a) = imu_spec::processes_of(cfg);
-    Equivalent {
+    DatasheetTerms {
         gyro_arw_deg_rth: g.white_density / DEG * 60.0,
         gyro_floor_dph: floor(&g) / DEG * 3600.0,
         accel_vrw_mps_rth: a.white_density * 60.0,

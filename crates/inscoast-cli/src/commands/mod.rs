@@ -70,7 +70,7 @@ pub fn seconds_parser(s: &str) -> Result<f64, String> {
 }
 
 #[derive(Args)]
-pub struct Common {
+pub struct CommonArgs {
     /// Random seed (the FMU parameter `seed`); default: the table's.
     #[arg(long, value_name = "S")]
     pub seed: Option<u32>,
@@ -86,7 +86,7 @@ pub struct Common {
     pub imu: Option<String>,
 }
 
-pub fn base_parameters(c: &Common) -> Result<Parameters> {
+pub fn base_parameters(c: &CommonArgs) -> Result<Parameters> {
     let mut p = Parameters::default();
     if let Some(name) = &c.imu {
         imu::apply(name, &mut p)?;
@@ -100,7 +100,7 @@ pub fn base_parameters(c: &Common) -> Result<Parameters> {
     Ok(p)
 }
 
-pub fn pool(c: &Common) -> Result<rayon::ThreadPool> {
+pub fn pool(c: &CommonArgs) -> Result<rayon::ThreadPool> {
     let mut b = rayon::ThreadPoolBuilder::new();
     if let Some(n) = c.threads {
         b = b.num_threads(n);

@@ -12,7 +12,7 @@
 //!   `summary.json` describe the merging invocation).
 
 use super::partial_file::PartialKind;
-use super::{Common, base_parameters, progress};
+use super::{CommonArgs, base_parameters, progress};
 use crate::output::{StagedFile, Staging, say};
 use crate::report::{self, ScenarioResult};
 use crate::{params, summary};
@@ -36,7 +36,7 @@ const CAMPAIGN_PARTIAL: PartialKind = PartialKind {
 
 /// The command-line inputs that define a campaign, as the partial's runner gave them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Inputs {
+pub struct CampaignInputs {
     /// `--seed`.
     pub seed: Option<u32>,
     /// `--set NAME=VALUE`, in order.
@@ -57,7 +57,7 @@ pub struct Inputs {
 /// check that every partial ran the same model) and the statistics of its runs.
 #[derive(Serialize, Deserialize)]
 struct PartialContents {
-    inputs: Inputs,
+    inputs: CampaignInputs,
     /// The resolved parameter table as JSON text.
     parameters: String,
     scenario: Scenario,
@@ -154,7 +154,7 @@ pub fn streamed(
 /// `campaign --run-range A..B --partial FILE`: runs `runs` of the campaign and writes its
 /// partial statistics to `file` (all or nothing).
 pub fn write(
-    inputs: Inputs,
+    inputs: CampaignInputs,
     p: &Parameters,
     scenario: Scenario,
     spec: &CampaignSpec,
@@ -252,7 +252,7 @@ pub fn merge(
         .iter()
         .map(|a| params::assignment(a).map_err(|e| anyhow!("--merge: --set {a}: {e}")))
         .collect::<Result<Vec<_>>>()?;
-    let p = base_parameters(&Common {
+    let p = base_parameters(&CommonArgs {
         seed: inputs.seed,
         threads: None,
         set,

@@ -2,7 +2,7 @@
 //! side by side with PAPER.md, with summary.json, the CSV time series and the figures.
 
 use super::{
-    Common, MAX_RECORDED_FINALS, MAX_RECORDED_VALUES, base_parameters, pool, run_scenarios,
+    CommonArgs, MAX_RECORDED_FINALS, MAX_RECORDED_VALUES, base_parameters, pool, run_scenarios,
     runs_parser, seconds_parser, simd_name, spec,
 };
 use crate::output::Staging;
@@ -36,7 +36,7 @@ pub struct ReproduceArgs {
     #[arg(long, default_value_t = inscoast::campaign::DEFAULT_OUTPUT_INTERVAL_S, value_name = "DT", value_parser = seconds_parser, allow_negative_numbers = true)]
     pub output_interval_s: f64,
     #[command(flatten)]
-    pub common: Common,
+    pub common: CommonArgs,
 }
 
 pub fn run(a: ReproduceArgs) -> Result<()> {

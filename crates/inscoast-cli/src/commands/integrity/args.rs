@@ -1,7 +1,7 @@
 //! The arguments of `inscoast integrity`: the clap types with their value parsers, and the
 //! [`Settings`] a run's results depend on (what a partial records and a merge rebuilds from).
 
-use crate::commands::{Common, checked, seconds_parser};
+use crate::commands::{CommonArgs, checked, seconds_parser};
 use crate::{params, study};
 use clap::Args;
 use inscoast::integrity::VplMethod;
@@ -117,7 +117,7 @@ pub struct IntegrityArgs {
     ])]
     pub(super) merge: Vec<PathBuf>,
     #[command(flatten)]
-    pub(super) common: Common,
+    pub(super) common: CommonArgs,
 }
 
 /// Everything a run's results depend on: what a partial records and a merge rebuilds from.

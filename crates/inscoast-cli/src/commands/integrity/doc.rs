@@ -1,8 +1,8 @@
 //! `integrity.json` and `integrity_run.json`: their serialised rows (the field docs are the
-//! schema) and [`assemble`], which forms the document from the run sets of a [`Prepared`].
+//! schema) and [`assemble`], which forms the document from the run sets of a [`IntegrityPlan`].
 
 use super::Z95;
-use super::plan::{JobKind, Prepared};
+use super::plan::{IntegrityPlan, JobKind};
 use crate::params;
 use anyhow::Result;
 use inscoast::SourceSet;
@@ -109,7 +109,7 @@ pub struct CompanionRow {
 
 /// Protection levels at one time (integrity.json `protection_levels`).
 #[derive(Debug, Clone, Serialize)]
-pub struct PlRow {
+pub struct ProtectionLevelRow {
     pub time_s: f64,
     pub risk: f64,
     /// K_H · d_major (m).
@@ -124,7 +124,7 @@ pub struct PlRow {
     pub sigma_d_m: f64,
 }
 
-impl PlRow {
+impl ProtectionLevelRow {
     fn of(p: &ProtectionLevel) -> Self {
         Self {
             time_s: p.time_s,
@@ -141,7 +141,7 @@ impl PlRow {
 
 /// The IS check of a protection level: P(error > PL) for the full model.
 #[derive(Debug, Clone, Serialize)]
-pub struct PlCheckRow {
+pub struct ProtectionLevelCheckRow {
     pub axis: &'static str,
     pub time_s: f64,
     pub risk: f64,
@@ -190,8 +190,8 @@ pub struct IntegrityDoc {
     pub estimates: Vec<EstimateRow>,
     pub coast_time_at_risk: Vec<CoastRow>,
     pub companion: Vec<CompanionRow>,
-    pub protection_levels: Vec<PlRow>,
-    pub protection_level_checks: Vec<PlCheckRow>,
+    pub protection_levels: Vec<ProtectionLevelRow>,
+    pub protection_level_checks: Vec<ProtectionLevelCheckRow>,
     pub proposals: Vec<ProposalRow>,
     pub parameters: serde_json::Value,
 }
@@ -212,13 +212,13 @@ pub struct RunRecord {
 }
 
 /// integrity.json from the run sets of `prep.jobs` (same order).
-pub fn assemble(prep: &Prepared, sets: &[RunSet]) -> Result<IntegrityDoc> {
+pub fn assemble(prep: &IntegrityPlan, sets: &[RunSet]) -> Result<IntegrityDoc> {
     let cfg = &prep.cfg;
     let times = &prep.times;
     let pred = predict(cfg, times, SourceSet::ALL)?;
     let mut companion = Vec::new();
     for m in pred.total() {
-        for &l in &prep.h_limits {
+        for &l in &prep.horizontal_limits_m {
             companion.push(CompanionRow {
                 axis: "horizontal",
                 limit_m: l,
@@ -226,7 +226,7 @@ pub fn assemble(prep: &Prepared, sets: &[RunSet]) -> Result<IntegrityDoc> {
                 p: m.prob_horizontal_exceeds(l),
             });
         }
-        for &l in &prep.v_limits {
+        for &l in &prep.vertical_limits_m {
             companion.push(CompanionRow {
                 axis: "vertical",
                 limit_m: l,
@@ -263,8 +263,8 @@ pub fn assemble(prep: &Prepared, sets: &[RunSet]) -> Result<IntegrityDoc> {
                         .map(|&k| k as f64 * cfg.dt_s)
                         .collect(),
                     components: prop.n_components(),
-                    directions: prep.opt.directions,
-                    defensive: prep.opt.defensive,
+                    directions: prep.mixture.directions,
+                    defensive: prep.mixture.defensive,
                     weight_mean: set.weight_mean,
                     weight_se: set.weight_se,
                     weight_max: set.weight_max,
@@ -278,7 +278,7 @@ pub fn assemble(prep: &Prepared, sets: &[RunSet]) -> Result<IntegrityDoc> {
             JobKind::Check { level_m, risk, .. } => {
                 let e = set.series(job.axis, level_m, Event::At)[0];
                 let p_hi = e.interval(Z95).1;
-                checks.push(PlCheckRow {
+                checks.push(ProtectionLevelCheckRow {
                     axis: axis_name(job.axis),
                     time_s: e.time_s,
                     risk,
@@ -316,7 +316,11 @@ pub fn assemble(prep: &Prepared, sets: &[RunSet]) -> Result<IntegrityDoc> {
         estimates,
         coast_time_at_risk: coast,
         companion,
-        protection_levels: prep.pls.iter().map(PlRow::of).collect(),
+        protection_levels: prep
+            .protection_levels
+            .iter()
+            .map(ProtectionLevelRow::of)
+            .collect(),
         protection_level_checks: checks,
         proposals,
         parameters: params::as_json(&prep.params),

@@ -4,7 +4,7 @@
 
 use super::Settings;
 use super::doc::axis_name;
-use crate::commands::{Common, base_parameters};
+use crate::commands::{CommonArgs, base_parameters};
 use crate::params;
 use anyhow::{Result, anyhow, bail};
 use inscoast::campaign::{Axis, scenario_config};
@@ -93,7 +93,7 @@ pub struct Job {
 
 /// The configuration, derived quantities and run sets of one integrity command, before
 /// any run: deterministic for its [`Settings`].
-pub struct Prepared {
+pub struct IntegrityPlan {
     /// The parameters after `--imu`, `--set` and `--seed`.
     pub params: Parameters,
     /// The model configuration of the source selection.
@@ -101,22 +101,22 @@ pub struct Prepared {
     /// Estimate times (s).
     pub times: Vec<f64>,
     /// Horizontal alert limits (m).
-    pub h_limits: Vec<f64>,
+    pub horizontal_limits_m: Vec<f64>,
     /// Vertical alert limits (m).
-    pub v_limits: Vec<f64>,
+    pub vertical_limits_m: Vec<f64>,
     /// Integrity risks, descending.
     pub risks: Vec<f64>,
     /// Protection levels at every time and risk.
-    pub pls: Vec<ProtectionLevel>,
+    pub protection_levels: Vec<ProtectionLevel>,
     /// Mixture settings.
-    pub opt: MixtureOptions,
+    pub mixture: MixtureOptions,
     /// How the VPL is formed.
     pub vpl_method: VplMethod,
     /// The run sets: the limits, then plain Monte Carlo, then the protection-level checks.
     pub jobs: Vec<Job>,
 }
 
-impl Prepared {
+impl IntegrityPlan {
     /// Run indices span `0..total_runs()` over every job.
     pub fn total_runs(&self) -> u64 {
         self.jobs.iter().map(|j| j.spec.runs).max().unwrap_or(0)
@@ -124,13 +124,13 @@ impl Prepared {
 }
 
 /// Derives the configuration, protection levels, linearisation and every job's proposal.
-pub fn prepare(s: &Settings) -> Result<Prepared> {
+pub fn prepare(s: &Settings) -> Result<IntegrityPlan> {
     let set = s
         .set
         .iter()
         .map(|a| params::assignment(a).map_err(|e| anyhow!("--set {a}: {e}")))
         .collect::<Result<Vec<_>>>()?;
-    let common = Common {
+    let common = CommonArgs {
         seed: s.seed,
         threads: None,
         set,
@@ -146,9 +146,9 @@ pub fn prepare(s: &Settings) -> Result<Prepared> {
     let (only, off) = (list("--only", &s.only)?, list("--off", &s.off)?);
     let scenario = params::selection(only.as_ref(), off.as_ref());
     let cfg = scenario_config(&p, &scenario)?;
-    let h_limits = parse_list("--limit-m", &s.limit_m, true)?;
-    let v_limits = parse_list("--vertical-limit-m", &s.vertical_limit_m, true)?;
-    if h_limits.is_empty() && v_limits.is_empty() {
+    let horizontal_limits_m = parse_list("--limit-m", &s.limit_m, true)?;
+    let vertical_limits_m = parse_list("--vertical-limit-m", &s.vertical_limit_m, true)?;
+    if horizontal_limits_m.is_empty() && vertical_limits_m.is_empty() {
         bail!("--limit-m and --vertical-limit-m: at least one alert limit is needed");
     }
     let times = match &s.times {
@@ -159,7 +159,7 @@ pub fn prepare(s: &Settings) -> Result<Prepared> {
     let mut risks = s.risk.clone();
     risks.sort_by(|x, y| y.total_cmp(x));
     risks.dedup();
-    let opt = MixtureOptions {
+    let mixture = MixtureOptions {
         directions: s.directions,
         defensive: s.defensive,
         ..Default::default()
@@ -167,18 +167,18 @@ pub fn prepare(s: &Settings) -> Result<Prepared> {
     let spec = IsSpec {
         runs: s.runs,
         times_s: times.clone(),
-        horizontal_limits_m: h_limits.clone(),
-        vertical_limits_m: v_limits.clone(),
+        horizontal_limits_m: horizontal_limits_m.clone(),
+        vertical_limits_m: vertical_limits_m.clone(),
     };
     let samples = spec.samples(cfg.dt_s)?;
     // Protection levels first: they check the K override before the linearisation.
-    let mut pls = Vec::new();
+    let mut protection_levels = Vec::new();
     for &r in &risks {
-        pls.extend(protection_levels_with(&cfg, &times, r, k, s.vpl_method)?);
+        protection_levels.extend(protection_levels_with(&cfg, &times, r, k, s.vpl_method)?);
     }
     let last = *samples.last().expect("checked");
-    let lin = Linearisation::new(&cfg, last)?;
-    let mut jobs: Vec<Job> = integrity::limit_plans(&cfg, &lin, &spec, &opt)?
+    let linearisation = Linearisation::new(&cfg, last)?;
+    let mut jobs: Vec<Job> = integrity::limit_plans(&cfg, &linearisation, &spec, &mixture)?
         .into_iter()
         .map(|lp| Job {
             label: format!("{} {} m", axis_name(lp.axis), lp.limit_m),
@@ -202,18 +202,21 @@ pub fn prepare(s: &Settings) -> Result<Prepared> {
     }
     if !s.no_pl_check {
         let t_last = *times.last().expect("checked");
-        for pl in pls.iter().filter(|x| (x.time_s - t_last).abs() < 1e-9) {
+        for pl in protection_levels
+            .iter()
+            .filter(|x| (x.time_s - t_last).abs() < 1e-9)
+        {
             for (axis, level) in [(Axis::Horizontal, pl.hpl_m), (Axis::Vertical, pl.vpl_m)] {
                 if level.is_nan() || level <= 0.0 {
                     continue;
                 }
                 let proposal = Proposal::new(
-                    &lin,
+                    &linearisation,
                     axis,
                     level,
                     &ProposalOptions {
-                        directions: opt.directions,
-                        defensive: opt.defensive,
+                        directions: mixture.directions,
+                        defensive: mixture.defensive,
                         crossing_samples: vec![last],
                     },
                 )?;
@@ -243,15 +246,15 @@ pub fn prepare(s: &Settings) -> Result<Prepared> {
             }
         }
     }
-    Ok(Prepared {
+    Ok(IntegrityPlan {
         params: p,
         cfg,
         times,
-        h_limits,
-        v_limits,
+        horizontal_limits_m,
+        vertical_limits_m,
         risks,
-        pls,
-        opt,
+        protection_levels,
+        mixture,
         vpl_method: s.vpl_method,
         jobs,
     })

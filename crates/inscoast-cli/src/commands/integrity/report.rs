@@ -5,7 +5,7 @@ use super::doc::{EstimateRow, IntegrityDoc, RunRecord};
 use inscoast::ModelConfig;
 use std::fmt::Write as _;
 
-pub(super) fn fmt_t(t: Option<f64>, t_end: f64) -> String {
+pub(super) fn coast_time_text(t: Option<f64>, t_end: f64) -> String {
     match t {
         Some(t) => format!("{t:.1}"),
         None => format!("> {t_end:.0}"),
@@ -49,9 +49,9 @@ pub fn markdown_table(doc: &IntegrityDoc) -> String {
                 let _ = write!(
                     o,
                     " {} s ({}–{}) |",
-                    fmt_t(c.time_s, doc.duration_s),
-                    fmt_t(c.time_lo_s, doc.duration_s),
-                    fmt_t(c.time_hi_s, doc.duration_s)
+                    coast_time_text(c.time_s, doc.duration_s),
+                    coast_time_text(c.time_lo_s, doc.duration_s),
+                    coast_time_text(c.time_hi_s, doc.duration_s)
                 );
             }
         }
@@ -60,7 +60,7 @@ pub fn markdown_table(doc: &IntegrityDoc) -> String {
     o
 }
 
-pub(super) fn fmt_p(p: f64) -> String {
+pub(super) fn probability_text(p: f64) -> String {
     if p == 0.0 {
         "0".into()
     } else {
@@ -120,13 +120,13 @@ pub(super) fn report(doc: &IntegrityDoc, cfg: &ModelConfig, record: &RunRecord) 
                 o,
                 "{:>8.2} {:>11} {:>7} {:>7.0} {:>11} {:>7} {:>7.0} {:>11}",
                 at.time_s,
-                fmt_p(by.p),
+                probability_text(by.p),
                 rs(by.rel_se),
                 by.ess,
-                fmt_p(at.p),
+                probability_text(at.p),
                 rs(at.rel_se),
                 at.ess,
-                fmt_p(comp)
+                probability_text(comp)
             );
         }
     }
@@ -141,9 +141,9 @@ pub(super) fn report(doc: &IntegrityDoc, cfg: &ModelConfig, record: &RunRecord) 
             c.axis,
             c.limit_m,
             c.risk,
-            fmt_t(c.time_s, doc.duration_s),
-            fmt_t(c.time_lo_s, doc.duration_s),
-            fmt_t(c.time_hi_s, doc.duration_s)
+            coast_time_text(c.time_s, doc.duration_s),
+            coast_time_text(c.time_lo_s, doc.duration_s),
+            coast_time_text(c.time_hi_s, doc.duration_s)
         );
     }
     let _ = writeln!(
@@ -173,7 +173,7 @@ pub(super) fn report(doc: &IntegrityDoc, cfg: &ModelConfig, record: &RunRecord) 
             c.axis,
             c.level_m,
             c.time_s,
-            fmt_p(c.p),
+            probability_text(c.p),
             c.rel_se.map_or("—".into(), |x| format!("{x:.3}")),
             c.p_hi,
             if c.holds { "≤" } else { "NOT ≤" },

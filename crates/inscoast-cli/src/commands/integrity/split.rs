@@ -12,7 +12,7 @@ use super::doc::assemble;
 use super::plan::prepare;
 use super::{RunRecord, Settings, write_outputs};
 use crate::commands::partial_file::PartialKind;
-use crate::commands::{Common, command_line, pool, progress};
+use crate::commands::{CommonArgs, command_line, pool, progress};
 use crate::output::{StagedFile, Staging, say};
 use crate::params;
 use anyhow::{Context as _, Result, anyhow, bail};
@@ -83,7 +83,7 @@ fn check_range(s: &str, a: u64, b: u64, total: u64) -> Result<()> {
 }
 
 /// `--run-range A..B --partial FILE`.
-pub fn partial(settings: &Settings, range: &str, path: &Path, common: &Common) -> Result<()> {
+pub fn partial(settings: &Settings, range: &str, path: &Path, common: &CommonArgs) -> Result<()> {
     let (a, b) = parse_range(range)?;
     let file = StagedFile::new(path, "--partial")?;
     let pool = pool(common)?;
@@ -151,7 +151,7 @@ fn first_difference(a: &Settings, b: &Settings) -> Option<(String, String, Strin
 }
 
 /// `--merge FILE... --out DIR`.
-pub fn merge(files: &[PathBuf], out: &Path, no_figures: bool, common: &Common) -> Result<()> {
+pub fn merge(files: &[PathBuf], out: &Path, no_figures: bool, common: &CommonArgs) -> Result<()> {
     if !no_figures {
         crate::figures::init_font()?;
     }
