@@ -3,8 +3,8 @@
 //! error.
 
 use super::{
-    CommonArgs, MAX_RECORDED_FINALS, base_parameters, partial, pool, runs_parser, seconds_parser,
-    simd_name, spec,
+    CommonArgs, MAX_RECORDED_FINALS, ModelInputs, base_parameters, partial, pool, runs_parser,
+    seconds_parser, simd_name, spec,
 };
 use crate::output::{StagedFile, Staging};
 use crate::{params, report, study, summary};
@@ -75,11 +75,7 @@ pub fn run(a: CampaignArgs) -> Result<()> {
     let mut sp = spec(a.runs, a.duration_s, a.output_interval_s);
     if let (Some(range), Some(file)) = (&a.run_range, &a.partial) {
         let inputs = partial::CampaignInputs {
-            seed: a.common.seed,
-            set: a.common.set.iter().map(ToString::to_string).collect(),
-            imu: a.common.imu.clone(),
-            only: a.only.as_ref().map(ToString::to_string),
-            off: a.off.as_ref().map(ToString::to_string),
+            model: ModelInputs::of(&a.common, a.only.as_ref(), a.off.as_ref()),
             duration_s: a.duration_s,
             output_interval_s: a.output_interval_s,
         };

@@ -18,6 +18,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use inscoast::campaign::{CampaignSpec, Scenario, run_campaign, scenario_config};
 use inscoast::{Parameters, Value};
+use serde::{Deserialize, Serialize};
 use std::io::IsTerminal;
 
 /// Per-run values kept for figures, per scenario and error component: beyond this many
@@ -84,6 +85,56 @@ pub struct CommonArgs {
     /// Start from an IMU preset (`inscoast imu list`), applied before any --set.
     #[arg(long, value_name = "NAME")]
     pub imu: Option<String>,
+}
+
+/// The inputs that define a command's model, as given on its command line: the parameters
+/// (`--seed`, `--set`, `--imu`) and the source selection (`--only`, `--off`). A partial file
+/// records them, so that `--merge` rebuilds the same model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelInputs {
+    /// `--seed`.
+    pub seed: Option<u32>,
+    /// `--set NAME=VALUE`, in order.
+    pub set: Vec<String>,
+    /// `--imu`.
+    pub imu: Option<String>,
+    /// `--only`.
+    pub only: Option<String>,
+    /// `--off`.
+    pub off: Option<String>,
+}
+
+impl ModelInputs {
+    /// The inputs of a command line.
+    pub fn of(
+        common: &CommonArgs,
+        only: Option<&params::SourceList>,
+        off: Option<&params::SourceList>,
+    ) -> Self {
+        Self {
+            seed: common.seed,
+            set: common.set.iter().map(ToString::to_string).collect(),
+            imu: common.imu.clone(),
+            only: only.map(ToString::to_string),
+            off: off.map(ToString::to_string),
+        }
+    }
+
+    /// The parameters these inputs give, as [`base_parameters`] of their command line; a
+    /// `--set` this build refuses is named after `set_flag` (e.g. "--merge: --set").
+    pub fn parameters(&self, set_flag: &str) -> Result<Parameters> {
+        let set = self
+            .set
+            .iter()
+            .map(|a| params::assignment(a).map_err(|e| anyhow!("{set_flag} {a}: {e}")))
+            .collect::<Result<Vec<_>>>()?;
+        base_parameters(&CommonArgs {
+            seed: self.seed,
+            threads: None,
+            set,
+            imu: self.imu.clone(),
+        })
+    }
 }
 
 pub fn base_parameters(c: &CommonArgs) -> Result<Parameters> {

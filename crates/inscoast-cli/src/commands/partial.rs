@@ -12,7 +12,7 @@
 //!   `summary.json` describe the merging invocation).
 
 use super::partial_file::PartialKind;
-use super::{CommonArgs, base_parameters, progress};
+use super::{ModelInputs, progress};
 use crate::output::{StagedFile, Staging, say};
 use crate::report::{self, ScenarioResult};
 use crate::{params, summary};
@@ -37,16 +37,8 @@ const CAMPAIGN_PARTIAL: PartialKind = PartialKind {
 /// The command-line inputs that define a campaign, as the partial's runner gave them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CampaignInputs {
-    /// `--seed`.
-    pub seed: Option<u32>,
-    /// `--set NAME=VALUE`, in order.
-    pub set: Vec<String>,
-    /// `--imu`.
-    pub imu: Option<String>,
-    /// `--only`.
-    pub only: Option<String>,
-    /// `--off`.
-    pub off: Option<String>,
+    /// The parameters and the sources.
+    pub model: ModelInputs,
     /// `--duration-s` (s).
     pub duration_s: f64,
     /// `--output-interval-s` (s).
@@ -247,17 +239,7 @@ pub fn merge(
     }
     let inputs = head.inputs.clone();
     let scenario = head.scenario.clone();
-    let set = inputs
-        .set
-        .iter()
-        .map(|a| params::assignment(a).map_err(|e| anyhow!("--merge: --set {a}: {e}")))
-        .collect::<Result<Vec<_>>>()?;
-    let p = base_parameters(&CommonArgs {
-        seed: inputs.seed,
-        threads: None,
-        set,
-        imu: inputs.imu.clone(),
-    })?;
+    let p = inputs.model.parameters("--merge: --set")?;
     let resolved = params::as_json(&p).to_string();
     if resolved != head.parameters {
         return Err(anyhow!(

@@ -1,7 +1,7 @@
 //! The arguments of `inscoast integrity`: the clap types with their value parsers, and the
 //! [`Settings`] a run's results depend on (what a partial records and a merge rebuilds from).
 
-use crate::commands::{CommonArgs, checked, seconds_parser};
+use crate::commands::{CommonArgs, ModelInputs, checked, seconds_parser};
 use crate::{params, study};
 use clap::Args;
 use inscoast::integrity::VplMethod;
@@ -123,16 +123,8 @@ pub struct IntegrityArgs {
 /// Everything a run's results depend on: what a partial records and a merge rebuilds from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Settings {
-    /// `--seed` (a partial records the seed in effect).
-    pub seed: Option<u32>,
-    /// `--set NAME=VALUE`, in order.
-    pub set: Vec<String>,
-    /// `--imu` preset.
-    pub imu: Option<String>,
-    /// `--only` sources.
-    pub only: Option<String>,
-    /// `--off` sources.
-    pub off: Option<String>,
+    /// The parameters and the sources (a partial records the seed in effect).
+    pub model: ModelInputs,
     /// `--runs`: IS runs per run set.
     pub runs: u64,
     /// `--duration-s` (s).
@@ -164,11 +156,7 @@ pub struct Settings {
 impl Settings {
     pub(super) fn of(a: &IntegrityArgs) -> Self {
         Self {
-            seed: a.common.seed,
-            set: a.common.set.iter().map(ToString::to_string).collect(),
-            imu: a.common.imu.clone(),
-            only: a.only.as_ref().map(ToString::to_string),
-            off: a.off.as_ref().map(ToString::to_string),
+            model: ModelInputs::of(&a.common, a.only.as_ref(), a.off.as_ref()),
             runs: a.runs,
             duration_s: a.duration_s,
             times: a.times.clone(),

@@ -4,7 +4,6 @@
 
 use super::Settings;
 use super::doc::axis_name;
-use crate::commands::{CommonArgs, base_parameters};
 use crate::params;
 use anyhow::{Result, anyhow, bail};
 use inscoast::campaign::{Axis, scenario_config};
@@ -125,25 +124,14 @@ impl IntegrityPlan {
 
 /// Derives the configuration, protection levels, linearisation and every job's proposal.
 pub fn prepare(s: &Settings) -> Result<IntegrityPlan> {
-    let set = s
-        .set
-        .iter()
-        .map(|a| params::assignment(a).map_err(|e| anyhow!("--set {a}: {e}")))
-        .collect::<Result<Vec<_>>>()?;
-    let common = CommonArgs {
-        seed: s.seed,
-        threads: None,
-        set,
-        imu: s.imu.clone(),
-    };
-    let p = base_parameters(&common)?;
+    let p = s.model.parameters("--set")?;
     let list = |flag: &str, v: &Option<String>| {
         v.as_deref()
             .map(params::source_list)
             .transpose()
             .map_err(|e| anyhow!("{flag}: {e}"))
     };
-    let (only, off) = (list("--only", &s.only)?, list("--off", &s.off)?);
+    let (only, off) = (list("--only", &s.model.only)?, list("--off", &s.model.off)?);
     let scenario = params::selection(only.as_ref(), off.as_ref());
     let cfg = scenario_config(&p, &scenario)?;
     let horizontal_limits_m = parse_list("--limit-m", &s.limit_m, true)?;

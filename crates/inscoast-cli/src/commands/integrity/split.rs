@@ -93,7 +93,7 @@ pub fn partial(settings: &Settings, range: &str, path: &Path, common: &CommonArg
     check_range(range, a, b, total)?;
     // The seed as it takes effect, so that a default and an explicit equal seed merge.
     let mut settings = settings.clone();
-    settings.seed = u32::try_from(prep.cfg.seed).ok();
+    settings.model.seed = u32::try_from(prep.cfg.seed).ok();
     let pb = progress(
         prep.jobs
             .iter()
@@ -141,13 +141,19 @@ pub fn partial(settings: &Settings, range: &str, path: &Path, common: &CommonArg
     Ok(())
 }
 
-/// The first field in which two settings differ, with both values.
+/// The first field in which two settings differ, with both values (a field of a nested
+/// group, such as the model inputs, by its own name).
 fn first_difference(a: &Settings, b: &Settings) -> Option<(String, String, String)> {
-    let (va, vb) = (serde_json::to_value(a).ok()?, serde_json::to_value(b).ok()?);
-    let (ma, mb) = (va.as_object()?, vb.as_object()?);
-    ma.iter()
-        .find(|(k, v)| mb.get(*k) != Some(*v))
-        .map(|(k, v)| (k.clone(), v.to_string(), mb[k].to_string()))
+    fn first(a: &serde_json::Value, b: &serde_json::Value) -> Option<(String, String, String)> {
+        let (ma, mb) = (a.as_object()?, b.as_object()?);
+        let (k, v) = ma.iter().find(|(k, v)| mb.get(*k) != Some(*v))?;
+        let other = &mb[k];
+        first(v, other).or_else(|| Some((k.clone(), v.to_string(), other.to_string())))
+    }
+    first(
+        &serde_json::to_value(a).ok()?,
+        &serde_json::to_value(b).ok()?,
+    )
 }
 
 /// `--merge FILE... --out DIR`.
@@ -169,12 +175,12 @@ pub fn merge(files: &[PathBuf], out: &Path, no_figures: bool, common: &CommonArg
         if p.tool != p0.tool {
             bail!("--merge {f}: made by {}, {f0} by {}", p.tool, p0.tool);
         }
-        if p.body.settings.seed != p0.body.settings.seed {
+        if p.body.settings.model.seed != p0.body.settings.model.seed {
             let s = |x: Option<u32>| x.map_or("(default)".into(), |s| s.to_string());
             bail!(
                 "--merge {f}: seed {} differs from {f0}'s seed {}",
-                s(p.body.settings.seed),
-                s(p0.body.settings.seed)
+                s(p.body.settings.model.seed),
+                s(p0.body.settings.model.seed)
             );
         }
         if let Some((k, v0, v)) = first_difference(&p0.body.settings, &p.body.settings) {
