@@ -28,15 +28,10 @@ fn negative_sigma_is_named_with_its_rule() {
     let d = scratch("negative");
     let out_dir = d.join("out");
     for cmd in ["campaign", "reproduce"] {
-        let o = run(&[
-            cmd,
-            "--runs",
-            "2",
-            "--set",
-            "gyro_white_dps=-0.05",
-            "--out",
-            out_dir.to_str().unwrap(),
-        ]);
+        let o = run_line(
+            &format!("{cmd} --runs 2 --set gyro_white_dps=-0.05 --out {{}}"),
+            &[&out_dir],
+        );
         assert_one_line_error(&o, &["gyro_white_dps", "-0.05", ">= 0"]);
     }
     let o = run_line("campaign --runs 2 --set init_pos_sigma_m=abc", &[]);

@@ -270,10 +270,7 @@ fn merge_refuses_gaps_overlaps_and_other_configurations_in_one_line() {
             .arg(&out)
             .output()
             .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert!(!o.status.success(), "{files:?} merged");
-        assert_eq!(err.lines().count(), 1, "{files:?}: {err}");
-        assert!(err.contains(needle), "{files:?}: {err}");
+        assert_one_line_error(&o, &[needle]);
         assert!(!out.exists(), "{files:?}: a refused merge left {out:?}");
     }
     for (range, needle) in [
@@ -291,10 +288,7 @@ fn merge_refuses_gaps_overlaps_and_other_configurations_in_one_line() {
             .arg(dir.join("bad.json"))
             .output()
             .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert!(!o.status.success(), "{range} accepted");
-        assert_eq!(err.lines().count(), 1, "{range}: {err}");
-        assert!(err.contains(needle), "{range}: {err}");
+        assert_one_line_error(&o, &[needle]);
         assert!(!dir.join("bad.json").exists(), "{range}: left a partial");
     }
     let _ = std::fs::remove_dir_all(&dir);

@@ -196,6 +196,21 @@ pub struct IntegrityDoc {
     pub parameters: serde_json::Value,
 }
 
+impl IntegrityDoc {
+    /// (axis, alert limit in m) of each importance-sampled run set, in the order of the
+    /// estimates.
+    pub fn importance_sampled_limits(&self) -> Vec<(&'static str, f64)> {
+        let mut keys: Vec<(&'static str, f64)> = self
+            .estimates
+            .iter()
+            .filter(|e| e.method == "importance_sampling")
+            .map(|e| (e.axis, e.limit_m))
+            .collect();
+        keys.dedup();
+        keys
+    }
+}
+
 /// integrity_run.json: how integrity.json was computed.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunRecord {

@@ -59,13 +59,7 @@ fn exceedance<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, doc: &IntegrityD
             .bold_line_style(RGBColor(215, 215, 215))
             .draw(),
     )?;
-    let mut keys: Vec<(&str, f64)> = doc
-        .estimates
-        .iter()
-        .filter(|e| e.method == "importance_sampling")
-        .map(|e| (e.axis, e.limit_m))
-        .collect();
-    keys.dedup();
+    let keys = doc.importance_sampled_limits();
     for (i, (axis, l)) in keys.into_iter().enumerate() {
         let c = COLORS[i % COLORS.len()];
         let pick = |method: &str, event: &str| -> Vec<(f64, f64, f64)> {

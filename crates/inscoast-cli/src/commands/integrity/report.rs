@@ -89,13 +89,7 @@ pub(super) fn report(doc: &IntegrityDoc, cfg: &ModelConfig, record: &RunRecord) 
         o,
         "P_by: error above the limit at some IMU sample up to t; P_at: at t. rel se = se/p; ESS = effective sample size of the hits."
     );
-    let mut keys: Vec<(&str, f64)> = doc
-        .estimates
-        .iter()
-        .filter(|e| e.method == "importance_sampling")
-        .map(|e| (e.axis, e.limit_m))
-        .collect();
-    keys.dedup();
+    let keys = doc.importance_sampled_limits();
     for (axis, l) in keys {
         let _ = writeln!(o, "\n{axis} limit {l} m");
         let _ = writeln!(
