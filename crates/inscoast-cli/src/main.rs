@@ -62,13 +62,16 @@ enum Command {
 
 fn main() -> ExitCode {
     // A panic is a bug the tests must find; should one still happen, one line, no backtrace.
-    std::panic::set_hook(Box::new(|i| {
-        let at = i.location().map(|l| format!(" at {l}")).unwrap_or_default();
-        let what = i.payload_as_str().unwrap_or("panic").replace('\n', " ");
+    std::panic::set_hook(Box::new(|info| {
+        let at = info
+            .location()
+            .map(|place| format!(" at {place}"))
+            .unwrap_or_default();
+        let what = info.payload_as_str().unwrap_or("panic").replace('\n', " ");
         eprintln!("error: internal error (a bug, please report it): {what}{at}");
     }));
     let cli = match Cli::try_parse() {
-        Ok(c) => c,
+        Ok(cli) => cli,
         Err(e) => {
             use clap::error::ErrorKind;
             if matches!(
