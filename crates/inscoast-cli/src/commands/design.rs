@@ -1,8 +1,10 @@
 //! `inscoast design`: the preset table, the report and the arguments of the command; the
 //! search itself (coast time, largest scale, confirmation) is [`crate::design`].
 
-use super::imu;
-use crate::design::{Group, MonteCarlo, RiskEstimator, Scale, coast_time_s, largest_scale, scaled};
+use super::{checked, imu};
+use crate::design::{
+    Group, MonteCarlo, RiskEstimator, ScaleOutcome, coast_time_s, largest_scale, scaled,
+};
 use crate::study;
 use anyhow::{Result, anyhow};
 use inscoast::imu_spec::PRESETS;
@@ -68,8 +70,8 @@ pub fn preset_table_markdown(
             o,
             "| `{name}` | {} | {} | {} |",
             pr.grade,
-            sig(sheet.gyro_arw_deg_rth),
-            sig(sheet.gyro_floor_dph)
+            three_significant_digits(sheet.gyro_arw_deg_rth),
+            three_significant_digits(sheet.gyro_floor_dph)
         );
         for t in ts {
             let _ = write!(o, " {} |", fmt_time(t, max_s));
@@ -80,7 +82,7 @@ pub fn preset_table_markdown(
 }
 
 /// Three significant digits.
-pub fn sig(x: f64) -> String {
+pub fn three_significant_digits(x: f64) -> String {
     if x == 0.0 {
         return "0".into();
     }
@@ -123,17 +125,17 @@ pub fn group_answer(
         group.parameters(p.noise_model).join(", ")
     );
     match &scale {
-        Scale::Unreachable { p_without_group } => {
+        ScaleOutcome::Unreachable { p_without_group } => {
             let _ = writeln!(
                 o,
                 "  not reachable: without any {} error the other sources alone give P = {p_without_group:.3e} > {risk:e}",
                 group.name()
             );
         }
-        Scale::AtLeast { k_max, p } => {
+        ScaleOutcome::AtLeast { k_max, p } => {
             let _ = writeln!(o, "  k ≥ {k_max} (the search bound): P = {p:.3e} there");
         }
-        Scale::Found { k, p: pk } => {
+        ScaleOutcome::Found { k, p: pk } => {
             let q = scaled(p, group, *k)?;
             let qcfg = Arc::new(ModelConfig::new(&q)?);
             let _ = writeln!(o, "  covariance companion: k = {k:.4}, P = {pk:.3e}");
@@ -142,18 +144,18 @@ pub fn group_answer(
                 let _ = writeln!(
                     o,
                     "  that sensor in datasheet terms: gyro ARW {} °/√h, gyro floor {} °/h, accel VRW {} m/s/√h, accel floor {} µg",
-                    sig(sheet.gyro_arw_deg_rth),
-                    sig(sheet.gyro_floor_dph),
-                    sig(sheet.accel_vrw_mps_rth),
-                    sig(sheet.accel_floor_ug)
+                    three_significant_digits(sheet.gyro_arw_deg_rth),
+                    three_significant_digits(sheet.gyro_floor_dph),
+                    three_significant_digits(sheet.accel_vrw_mps_rth),
+                    three_significant_digits(sheet.accel_floor_ug)
                 );
             } else {
                 let _ = writeln!(
                     o,
                     "  initial attitude σ: roll {} °, pitch {} °, yaw {} °",
-                    sig(q.init_roll_sigma_deg),
-                    sig(q.init_pitch_sigma_deg),
-                    sig(q.init_yaw_sigma_deg)
+                    three_significant_digits(q.init_roll_sigma_deg),
+                    three_significant_digits(q.init_pitch_sigma_deg),
+                    three_significant_digits(q.init_yaw_sigma_deg)
                 );
             }
             let r = estimator.estimate(&qcfg, limit_m, coast_s)?;
@@ -220,24 +222,27 @@ pub fn default_limits() -> Vec<f64> {
 }
 
 fn risk_parser(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(x) if x > 0.0 && x < 1.0 => Ok(x),
-        _ => Err("must be a probability strictly between 0 and 1".into()),
-    }
+    checked(
+        s,
+        |&x: &f64| x > 0.0 && x < 1.0,
+        "must be a probability strictly between 0 and 1",
+    )
 }
 
 fn limit_parser(s: &str) -> Result<f64, String> {
-    match s.trim().parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err("each limit must be a finite number of metres > 0".into()),
-    }
+    checked(
+        s.trim(),
+        |x: &f64| x.is_finite() && *x > 0.0,
+        "each limit must be a finite number of metres > 0",
+    )
 }
 
 fn scale_parser(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err("must be a finite scale factor > 0".into()),
-    }
+    checked(
+        s,
+        |x: &f64| x.is_finite() && *x > 0.0,
+        "must be a finite scale factor > 0",
+    )
 }
 
 /// `inscoast design` arguments.
@@ -269,7 +274,7 @@ pub struct DesignArgs {
     #[arg(long, value_name = "DIR")]
     out: Option<std::path::PathBuf>,
     #[command(flatten)]
-    common: super::Common,
+    common: super::CommonArgs,
 }
 
 /// Runs `inscoast design`; returns the text to print.

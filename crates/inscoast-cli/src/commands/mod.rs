@@ -8,6 +8,7 @@ pub mod design;
 pub mod imu;
 pub mod integrity;
 pub mod partial;
+pub mod partial_file;
 pub mod reproduce;
 
 use crate::report::ScenarioResult;
@@ -17,6 +18,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use inscoast::campaign::{CampaignSpec, Scenario, run_campaign, scenario_config};
 use inscoast::{Parameters, Value};
+use serde::{Deserialize, Serialize};
 use std::io::IsTerminal;
 
 /// Per-run values kept for figures, per scenario and error component: beyond this many
@@ -25,30 +27,51 @@ pub const MAX_RECORDED_VALUES: u64 = 2_000_000;
 /// Final N/E/D errors kept for histograms (24 bytes each).
 pub const MAX_RECORDED_FINALS: u64 = 1_000_000;
 
+/// The value parser of a numeric flag: `s` parsed as a `T` that `allowed` accepts, else
+/// `Err(rule)` (clap's contract; clap puts the flag and the value in front of the rule).
+pub fn checked<T: std::str::FromStr>(
+    s: &str,
+    allowed: impl Fn(&T) -> bool,
+    rule: &str,
+) -> Result<T, String> {
+    s.parse::<T>()
+        .ok()
+        .filter(|x| allowed(x))
+        .ok_or_else(|| rule.to_string())
+}
+
+/// `--runs` of the Monte Carlo commands: a whole number ≥ 1.
 pub fn runs_parser(s: &str) -> Result<u64, String> {
-    match s.parse::<u64>() {
-        Ok(0) => Err("must be at least 1 (number of Monte Carlo runs)".into()),
-        Ok(n) => Ok(n),
-        Err(_) => Err("must be a whole number >= 1 (number of Monte Carlo runs)".into()),
+    if s.parse::<u64>() == Ok(0) {
+        return Err("must be at least 1 (number of Monte Carlo runs)".into());
     }
+    checked(
+        s,
+        |_| true,
+        "must be a whole number >= 1 (number of Monte Carlo runs)",
+    )
 }
 
+/// `--threads`: a whole number ≥ 1.
 pub fn threads_parser(s: &str) -> Result<usize, String> {
-    match s.parse::<usize>() {
-        Ok(0) | Err(_) => Err("must be a whole number >= 1 (worker threads)".into()),
-        Ok(n) => Ok(n),
-    }
+    checked(
+        s,
+        |&n| n >= 1,
+        "must be a whole number >= 1 (worker threads)",
+    )
 }
 
+/// A duration or an interval (s): finite and > 0.
 pub fn seconds_parser(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
-        _ => Err("must be a finite number of seconds > 0".into()),
-    }
+    checked(
+        s,
+        |x: &f64| x.is_finite() && *x > 0.0,
+        "must be a finite number of seconds > 0",
+    )
 }
 
 #[derive(Args)]
-pub struct Common {
+pub struct CommonArgs {
     /// Random seed (the FMU parameter `seed`); default: the table's.
     #[arg(long, value_name = "S")]
     pub seed: Option<u32>,
@@ -64,7 +87,57 @@ pub struct Common {
     pub imu: Option<String>,
 }
 
-pub fn base_parameters(c: &Common) -> Result<Parameters> {
+/// The inputs that define a command's model, as given on its command line: the parameters
+/// (`--seed`, `--set`, `--imu`) and the source selection (`--only`, `--off`). A partial file
+/// records them, so that `--merge` rebuilds the same model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelInputs {
+    /// `--seed`.
+    pub seed: Option<u32>,
+    /// `--set NAME=VALUE`, in order.
+    pub set: Vec<String>,
+    /// `--imu`.
+    pub imu: Option<String>,
+    /// `--only`.
+    pub only: Option<String>,
+    /// `--off`.
+    pub off: Option<String>,
+}
+
+impl ModelInputs {
+    /// The inputs of a command line.
+    pub fn of(
+        common: &CommonArgs,
+        only: Option<&params::SourceList>,
+        off: Option<&params::SourceList>,
+    ) -> Self {
+        Self {
+            seed: common.seed,
+            set: common.set.iter().map(ToString::to_string).collect(),
+            imu: common.imu.clone(),
+            only: only.map(ToString::to_string),
+            off: off.map(ToString::to_string),
+        }
+    }
+
+    /// The parameters these inputs give, as [`base_parameters`] of their command line; a
+    /// `--set` this build refuses is named after `set_flag` (e.g. "--merge: --set").
+    pub fn parameters(&self, set_flag: &str) -> Result<Parameters> {
+        let set = self
+            .set
+            .iter()
+            .map(|a| params::assignment(a).map_err(|e| anyhow!("{set_flag} {a}: {e}")))
+            .collect::<Result<Vec<_>>>()?;
+        base_parameters(&CommonArgs {
+            seed: self.seed,
+            threads: None,
+            set,
+            imu: self.imu.clone(),
+        })
+    }
+}
+
+pub fn base_parameters(c: &CommonArgs) -> Result<Parameters> {
     let mut p = Parameters::default();
     if let Some(name) = &c.imu {
         imu::apply(name, &mut p)?;
@@ -78,7 +151,7 @@ pub fn base_parameters(c: &Common) -> Result<Parameters> {
     Ok(p)
 }
 
-pub fn pool(c: &Common) -> Result<rayon::ThreadPool> {
+pub fn pool(c: &CommonArgs) -> Result<rayon::ThreadPool> {
     let mut b = rayon::ThreadPoolBuilder::new();
     if let Some(n) = c.threads {
         b = b.num_threads(n);
@@ -146,6 +219,12 @@ pub fn simd_name() -> &'static str {
     inscoast::simd::process_path().map_or("?", |p| p.name())
 }
 
+/// Name and version of this binary, as every file it writes records it.
+pub fn tool_name() -> String {
+    format!("inscoast {}", env!("CARGO_PKG_VERSION"))
+}
+
+/// The command line of this invocation, as the run records keep it.
 pub fn command_line() -> String {
     std::env::args().collect::<Vec<_>>().join(" ")
 }
