@@ -208,6 +208,18 @@ pub struct ValueError {
     pub rule: String,
 }
 
+impl ValueError {
+    /// The one constructor of a refusal: `variable` by its name, `value` as given (its
+    /// `Display` text), `rule` the rule it breaks.
+    pub fn new(variable: impl Into<String>, value: impl ToString, rule: impl Into<String>) -> Self {
+        Self {
+            variable: variable.into(),
+            value: value.to_string(),
+            rule: rule.into(),
+        }
+    }
+}
+
 impl Variable {
     /// The accepted range, for display.
     pub fn range(&self) -> Range {
@@ -219,11 +231,7 @@ impl Variable {
 
     /// Checks `value` against this variable's type and range.
     pub fn check(&self, value: Value) -> Result<(), ValueError> {
-        let err = |rule: String| ValueError {
-            variable: self.name.to_string(),
-            value: value.to_string(),
-            rule,
-        };
+        let err = |rule: String| ValueError::new(self.name, value, rule);
         let x = match (self.kind, value) {
             (Kind::Real, Value::Real(x)) => x,
             (Kind::Integer, Value::Integer(i)) => f64::from(i),
@@ -266,11 +274,7 @@ pub fn by_vr(kind: Kind, vr: u32) -> Option<&'static Variable> {
 
 /// Parses a textual value (CLI `--set name=value`) into the variable's type.
 pub fn parse_value(var: &Variable, text: &str) -> Result<Value, ValueError> {
-    let err = |rule: &str| ValueError {
-        variable: var.name.to_string(),
-        value: text.to_string(),
-        rule: rule.to_string(),
-    };
+    let err = |rule: &str| ValueError::new(var.name, text, rule);
     match var.kind {
         Kind::Real => text
             .trim()
@@ -377,8 +381,7 @@ macro_rules! table {
                         if let Value::$pk(v) = value { self.$pn = v; }
                         Ok(())
                     } )*
-                    _ => Err(ValueError { variable: name.to_string(), value: value.to_string(),
-                        rule: "no parameter of that name".into() }),
+                    _ => Err(ValueError::new(name, value, "no parameter of that name")),
                 }
             }
 
@@ -412,8 +415,7 @@ macro_rules! table {
                         if let Value::$ik(v) = value { self.$in_ = v; }
                         Ok(())
                     } )*
-                    _ => Err(ValueError { variable: name.to_string(), value: value.to_string(),
-                        rule: "no input of that name".into() }),
+                    _ => Err(ValueError::new(name, value, "no input of that name")),
                 }
             }
 

@@ -126,14 +126,6 @@ pub struct ModelConfig {
 /// Why a configuration was refused.
 pub type ConfigError = ValueError;
 
-fn rule(variable: &str, value: impl ToString, rule: &str) -> ConfigError {
-    ValueError {
-        variable: variable.into(),
-        value: value.to_string(),
-        rule: rule.into(),
-    }
-}
-
 #[allow(clippy::too_many_arguments)]
 fn sensor(
     prefix: &str,
@@ -154,8 +146,8 @@ fn sensor(
     let gm_density = match gm_convention {
         0 => drive,
         _ if tau_s.is_infinite() => {
-            return Err(rule(
-                &format!("{prefix}_gm_tau_s"),
+            return Err(ValueError::new(
+                format!("{prefix}_gm_tau_s"),
                 tau_s,
                 "gm_convention = 1 (steady-state σ) needs a finite τ",
             ));
@@ -234,7 +226,7 @@ fn table_noise(p: &Parameters, dps: f64) -> Result<TableNoise, ConfigError> {
         });
     }
     if p.gyro_rrw_dps_per_rts != 0.0 {
-        return Err(rule(
+        return Err(ValueError::new(
             "gyro_rrw_dps_per_rts",
             p.gyro_rrw_dps_per_rts,
             "must be 0 with noise_model = 1: the datasheet's gyro_rrw_deg_h_rth states the rate random walk",
@@ -282,7 +274,7 @@ impl ModelConfig {
             }
         };
         if !matches!(trajectory, Trajectory::Stationary) && p.latitude_deg.abs() > 89.0 {
-            return Err(rule(
+            return Err(ValueError::new(
                 "latitude_deg",
                 p.latitude_deg,
                 "a moving truth needs |latitude| <= 89° (longitude is singular at the pole)",
@@ -293,7 +285,7 @@ impl ModelConfig {
             ("accel_gm_tau_s", p.accel_gm_tau_s),
         ] {
             if p.gm_start_steady && tau.is_infinite() {
-                return Err(rule(
+                return Err(ValueError::new(
                     name,
                     tau,
                     "gm_start_steady = true needs a finite τ (a random walk has no steady state)",

@@ -154,14 +154,6 @@ impl Processes {
     }
 }
 
-fn refuse(variable: &str, value: f64, rule: String) -> ValueError {
-    ValueError {
-        variable: variable.into(),
-        value: value.to_string(),
-        rule,
-    }
-}
-
 /// How a refusal names the bias-instability parameter: its name, and the factor from its
 /// table unit to SI with the unit's name, so the message speaks the table's unit.
 #[derive(Debug, Clone, Copy)]
@@ -189,7 +181,7 @@ pub fn to_processes(
         let others = sheet.white_density.powi(2) / tau_p + sheet.rrw_density.powi(2) * tau_p / 3.0;
         let rest = floor * floor - others;
         if rest <= 0.0 {
-            return Err(refuse(
+            return Err(ValueError::new(
                 bi.variable,
                 sheet.bias_instability / bi.si_per_unit,
                 format!(

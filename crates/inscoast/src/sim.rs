@@ -229,11 +229,11 @@ impl Simulation {
     /// the IMU samples up to `t_end_s`.
     pub fn advance_to(&mut self, t_end_s: f64) -> Result<(), ValueError> {
         if !t_end_s.is_finite() {
-            return Err(ValueError {
-                variable: "communication point".into(),
-                value: t_end_s.to_string(),
-                rule: "must be finite".into(),
-            });
+            return Err(ValueError::new(
+                "communication point",
+                t_end_s,
+                "must be finite",
+            ));
         }
         let target = self.samples_at(t_end_s);
         let coast_from = if self.gnss_available {
@@ -243,13 +243,13 @@ impl Simulation {
         };
         let coast_s = target.saturating_sub(coast_from) as f64 * self.cfg.dt_s;
         if coast_s > HORIZON_S {
-            return Err(ValueError {
-                variable: "coast_time_s".into(),
-                value: coast_s.to_string(),
-                rule: format!(
+            return Err(ValueError::new(
+                "coast_time_s",
+                coast_s,
+                format!(
                     "must stay <= {HORIZON_S} s, the covariance companion's horizon (its linearised variance overflows beyond about 55 h)"
                 ),
-            });
+            ));
         }
         if self.gnss_available {
             self.run.reinitialise();

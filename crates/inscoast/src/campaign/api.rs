@@ -115,8 +115,8 @@ pub(super) fn check_finite(
             ("maximum", m.max),
         ];
         if let Some((what, x)) = named.into_iter().find(|(_, x)| !x.is_finite()) {
-            return Err(reject(
-                &format!("{} position error {what} at t = {time_s} s", NAMES[c]),
+            return Err(ValueError::new(
+                format!("{} position error {what} at t = {time_s} s", NAMES[c]),
                 x,
                 "must be finite: the error outgrew f64 (the free-inertial vertical channel e-folds every ~570 s; shorten duration_s, or bring the largest σ or bias nearer the study's values)",
             ));
@@ -135,26 +135,26 @@ pub fn run_partial(
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<CampaignPartial, ValueError> {
     if !runs.start.is_multiple_of(BLOCK_RUNS) {
-        return Err(reject(
+        return Err(ValueError::new(
             "run range start",
             runs.start,
-            &format!(
+            format!(
                 "must be a multiple of {BLOCK_RUNS} (the block of runs the engine reduces in a fixed order)"
             ),
         ));
     }
     if runs.start >= runs.end || runs.end > spec.runs {
-        return Err(reject(
+        return Err(ValueError::new(
             "run range",
             format!("{}..{}", runs.start, runs.end),
-            &format!(
+            format!(
                 "must be a non-empty half-open range within 0..{} (the campaign's runs)",
                 spec.runs
             ),
         ));
     }
     if spec.record_trajectories > 0 || spec.record_finals > 0 {
-        return Err(reject(
+        return Err(ValueError::new(
             "record_trajectories/record_finals",
             spec.record_trajectories.max(spec.record_finals),
             "must be 0 for a partial (records of runs are not merged)",
@@ -205,12 +205,12 @@ pub fn run_partial(
 /// alert limits. Errors name what disagrees.
 pub fn merge_partials(mut parts: Vec<CampaignPartial>) -> Result<CampaignStats, ValueError> {
     if parts.is_empty() {
-        return Err(reject("partials", 0, "at least one is needed"));
+        return Err(ValueError::new("partials", 0, "at least one is needed"));
     }
     parts.sort_by_key(|p| p.first_run);
     let head = &parts[0];
     if head.first_run != 0 {
-        return Err(reject(
+        return Err(ValueError::new(
             "run ranges",
             format!("{}..{}", head.first_run, head.end_run),
             "must start at run 0 (a range is missing)",
@@ -223,10 +223,10 @@ pub fn merge_partials(mut parts: Vec<CampaignPartial>) -> Result<CampaignStats, 
             a.first_run, a.end_run, b.first_run, b.end_run
         );
         if b.first_run < a.end_run {
-            return Err(reject("run ranges", ranges, "must not overlap"));
+            return Err(ValueError::new("run ranges", ranges, "must not overlap"));
         }
         if b.first_run > a.end_run {
-            return Err(reject(
+            return Err(ValueError::new(
                 "run ranges",
                 ranges,
                 "leave a gap: every run 0..N must be covered",
@@ -246,7 +246,7 @@ pub fn merge_partials(mut parts: Vec<CampaignPartial>) -> Result<CampaignStats, 
             ("alert limits", limits(a) == limits(b)),
         ] {
             if !same {
-                return Err(reject(
+                return Err(ValueError::new(
                     what,
                     ranges,
                     "must be the same in every partial of a campaign",
@@ -263,7 +263,7 @@ pub fn merge_partials(mut parts: Vec<CampaignPartial>) -> Result<CampaignStats, 
                 .iter()
                 .all(|(h, v)| h.counts.len() == N_BINS && v.counts.len() == N_BINS);
         if !shape_ok || !p.first_run.is_multiple_of(BLOCK_RUNS) {
-            return Err(reject(
+            return Err(ValueError::new(
                 "partial",
                 format!("{}..{}", p.first_run, p.end_run),
                 "is malformed (its blocks or histograms do not match its run range)",

@@ -438,7 +438,11 @@ pub(super) fn engine<'a>(
     runs: std::ops::Range<u64>,
 ) -> Result<Engine<'a>, ValueError> {
     if !path.is_available() {
-        return Err(reject("simd path", path, "is not available on this CPU"));
+        return Err(ValueError::new(
+            "simd path",
+            path,
+            "is not available on this CPU",
+        ));
     }
     let grid = output_samples(spec, cfg.dt_s)?;
     Ok(Engine {

@@ -140,10 +140,10 @@ pub(super) fn plan_for(
         if run_major <= MAX_MEMORY_BYTES {
             return Ok(plan(SeriesLayout::RunMajor, run_major));
         }
-        return Err(reject(
+        return Err(ValueError::new(
             "output_interval_s",
             spec.output_interval_s,
-            &format!(
+            format!(
                 "gives {n_out} output times over duration_s = {} s, whose statistics need about {:.1} GB held at once, more than the {:.1} GB a campaign may use: use a longer interval (the campaign command streams its series and has no such limit)",
                 spec.duration_s,
                 run_major as f64 / 1e9,
@@ -158,10 +158,10 @@ pub(super) fn plan_for(
     if time_major <= MAX_MEMORY_BYTES {
         return Ok(plan(layout, time_major));
     }
-    Err(reject(
+    Err(ValueError::new(
         "runs",
         runs,
-        &format!(
+        format!(
             "over {n_out} output times needs about {:.1} GB holding the series or {:.1} GB holding every run's state ({} bytes a run), more than the {:.1} GB a campaign may use: run fewer runs per process (--run-range, then --merge) or a longer output_interval_s",
             run_major as f64 / 1e9,
             time_major as f64 / 1e9,
@@ -174,17 +174,17 @@ pub(super) fn plan_for(
 /// The output grid: sample indices at which statistics are taken.
 pub(super) fn output_samples(spec: &CampaignSpec, dt_s: f64) -> Result<Grid, ValueError> {
     if spec.runs == 0 {
-        return Err(reject("runs", 0, "must be at least 1"));
+        return Err(ValueError::new("runs", 0, "must be at least 1"));
     }
     if !(spec.duration_s.is_finite() && spec.duration_s > 0.0) {
-        return Err(reject(
+        return Err(ValueError::new(
             "duration_s",
             spec.duration_s,
             "must be a finite number > 0 (s)",
         ));
     }
     if !(spec.output_interval_s.is_finite() && spec.output_interval_s > 0.0) {
-        return Err(reject(
+        return Err(ValueError::new(
             "output_interval_s",
             spec.output_interval_s,
             "must be a finite number > 0 (s)",
@@ -195,22 +195,22 @@ pub(super) fn output_samples(spec: &CampaignSpec, dt_s: f64) -> Result<Grid, Val
         ("vertical limit (m)", &spec.vertical_limits_m),
     ] {
         if let Some(l) = limits.iter().find(|l| !(l.is_finite() && **l > 0.0)) {
-            return Err(reject(name, l, "must be a finite number > 0"));
+            return Err(ValueError::new(name, l, "must be a finite number > 0"));
         }
     }
     let n = samples_in(spec.duration_s, dt_s);
     if n == 0 {
-        return Err(reject(
+        return Err(ValueError::new(
             "duration_s",
             spec.duration_s,
-            &format!("is shorter than one IMU sample ({dt_s} s)"),
+            format!("is shorter than one IMU sample ({dt_s} s)"),
         ));
     }
     if n > 1 << 53 {
-        return Err(reject(
+        return Err(ValueError::new(
             "duration_s",
             spec.duration_s,
-            &format!(
+            format!(
                 "gives {n} IMU samples, more than 2^53 (the sample count must stay exact in f64)"
             ),
         ));

@@ -53,6 +53,7 @@ use engine::*;
 pub use memory::*;
 pub use results::*;
 pub use scenarios::*;
+pub(crate) use tracker::TruthScales;
 use tracker::*;
 
 /// Runs per chunk: the unit of parallel work and of ordered merging. A constant, so the
@@ -102,14 +103,6 @@ impl CampaignSpec {
             record_trajectories: 0,
             record_finals: 0,
         }
-    }
-}
-
-fn reject(variable: &str, value: impl ToString, rule: &str) -> ValueError {
-    ValueError {
-        variable: variable.into(),
-        value: value.to_string(),
-        rule: rule.into(),
     }
 }
 

@@ -150,30 +150,16 @@ impl CampaignStats {
 }
 
 /// Why a streamed campaign stopped.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StreamError {
     /// A bad specification, or statistics that left the range of f64 (naming the time and
     /// the statistic).
-    Campaign(ValueError),
-    /// The sink refused a time (for example a write failed); its message.
+    #[error(transparent)]
+    Campaign(#[from] ValueError),
+    /// The sink refused a time (for example a write failed); its message. The sink is the
+    /// caller's, so its error stays the caller's text.
+    #[error("{0}")]
     Sink(String),
-}
-
-impl std::fmt::Display for StreamError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            StreamError::Campaign(e) => e.fmt(f),
-            StreamError::Sink(s) => f.write_str(s),
-        }
-    }
-}
-
-impl std::error::Error for StreamError {}
-
-impl From<ValueError> for StreamError {
-    fn from(e: ValueError) -> Self {
-        StreamError::Campaign(e)
-    }
 }
 
 /// The statistics of a range of runs, to be merged with the other ranges' into exactly the

@@ -10,8 +10,11 @@ pub(super) struct PositionError {
     fixed: Option<TruthScales>,
 }
 
+/// The truth's position and radii at one point: the position error of any INS point against
+/// it by the expression of [`crate::run::NavErrors::between`], bit for bit. The engine and
+/// the integrity estimator both measure errors with it.
 #[derive(Clone, Copy)]
-pub(super) struct TruthScales {
+pub(crate) struct TruthScales {
     lat: f64,
     lon: f64,
     h: f64,
@@ -22,7 +25,7 @@ pub(super) struct TruthScales {
 
 impl TruthScales {
     #[inline]
-    fn of(t: &NavState) -> Self {
+    pub(crate) fn of(t: &NavState) -> Self {
         let s = t.lat_rad.sin();
         Self {
             lat: t.lat_rad,
@@ -36,7 +39,7 @@ impl TruthScales {
 
     /// The same expression, in the same order, as [`crate::run::NavErrors::between`].
     #[inline]
-    pub(super) fn error_at(&self, lat_rad: f64, lon_rad: f64, height_m: f64) -> [f64; 3] {
+    pub(crate) fn error_at(&self, lat_rad: f64, lon_rad: f64, height_m: f64) -> [f64; 3] {
         [
             (lat_rad - self.lat) * self.rn_h,
             (lon_rad - self.lon) * self.re_h * self.cos_lat,

@@ -123,25 +123,46 @@ impl From<Companion> for Persistent {
     }
 }
 
-impl TryFrom<Persistent> for Companion {
-    type Error = String;
+/// Why a saved companion state was refused on restore: a tampered or truncated blob, whose
+/// matrices must not reach the matrix code (a shape mismatch there would panic).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CompanionStateError {
+    /// The covariance or mean does not have the size of the model's state vector.
+    #[error("covariance companion: matrices {shape:?}/{mean_len} do not fit its {states} states")]
+    Shape {
+        /// Rows and columns of the saved covariance.
+        shape: (usize, usize),
+        /// Length of the saved mean.
+        mean_len: usize,
+        /// States of the saved model.
+        states: usize,
+    },
+    /// The step (s) is not finite and positive, or the time (s) is not finite.
+    #[error("covariance companion: step or time not finite and positive")]
+    StepOrTime,
+    /// The covariance or the mean holds a NaN or an infinity.
+    #[error("covariance companion: non-finite covariance or mean")]
+    NonFinite,
+}
 
-    /// Refuses a state whose matrices do not fit its layout (a tampered blob must not reach
-    /// the matrix code, where a shape mismatch would panic).
-    fn try_from(s: Persistent) -> Result<Self, String> {
+impl TryFrom<Persistent> for Companion {
+    type Error = CompanionStateError;
+
+    /// Refuses a state whose matrices do not fit its layout.
+    fn try_from(s: Persistent) -> Result<Self, CompanionStateError> {
         let n = s.model.blocks.offsets().n;
         if s.p.shape() != (n, n) || s.mean.len() != n {
-            return Err(format!(
-                "covariance companion: matrices {:?}/{} do not fit its {n} states",
-                s.p.shape(),
-                s.mean.len()
-            ));
+            return Err(CompanionStateError::Shape {
+                shape: s.p.shape(),
+                mean_len: s.mean.len(),
+                states: n,
+            });
         }
         if !(s.model.dt_s > 0.0 && s.model.dt_s.is_finite() && s.time_s.is_finite()) {
-            return Err("covariance companion: step or time not finite and positive".into());
+            return Err(CompanionStateError::StepOrTime);
         }
         if s.p.iter().chain(s.mean.iter()).any(|x| !x.is_finite()) {
-            return Err("covariance companion: non-finite covariance or mean".into());
+            return Err(CompanionStateError::NonFinite);
         }
         Ok(Self {
             s,

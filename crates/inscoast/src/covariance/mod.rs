@@ -80,7 +80,7 @@ mod model;
 mod prediction;
 mod shared;
 
-pub use companion::{Companion, HORIZON_S};
+pub use companion::{Companion, CompanionStateError, HORIZON_S};
 pub use discretise::discretise;
 pub use exceedance::prob_outside_circle;
 pub use model::{NAV_STATES, TruthPoint, midpoint};

@@ -150,14 +150,6 @@ impl Prediction {
     }
 }
 
-fn bad(variable: &str, value: impl ToString, rule: &str) -> ValueError {
-    ValueError {
-        variable: variable.into(),
-        value: value.to_string(),
-        rule: rule.into(),
-    }
-}
-
 /// Predicts the error moments at `times_s` (s, non-decreasing, ≥ 0) of a built-in truth
 /// trajectory, for each source of `sources` that is active in `cfg`, and their total.
 ///
@@ -173,17 +165,17 @@ pub fn predict(
     let mut prev = 0.0;
     for (i, &t) in times_s.iter().enumerate() {
         if !t.is_finite() || t < prev {
-            return Err(bad(
-                &format!("times_s[{i}]"),
+            return Err(ValueError::new(
+                format!("times_s[{i}]"),
                 t,
                 "must be finite, ≥ 0 and not before the previous time",
             ));
         }
         if t > HORIZON_S {
-            return Err(bad(
-                &format!("times_s[{i}]"),
+            return Err(ValueError::new(
+                format!("times_s[{i}]"),
                 t,
-                &format!("must be <= {HORIZON_S} s, the covariance companion's horizon"),
+                format!("must be <= {HORIZON_S} s, the covariance companion's horizon"),
             ));
         }
         prev = t;
@@ -226,7 +218,7 @@ pub fn predict(
             }
         }
         Trajectory::External => {
-            return Err(bad(
+            return Err(ValueError::new(
                 "truth_from_inputs",
                 true,
                 "predict needs a built-in trajectory (stationary or coordinated turn); \

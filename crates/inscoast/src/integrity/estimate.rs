@@ -15,10 +15,8 @@
 //! mixture component from a stream of its own. Memory is flat in the number of runs.
 
 use super::proposal::Proposal;
-use crate::campaign::{Axis, CHUNK_RUNS, samples_in};
+use crate::campaign::{Axis, CHUNK_RUNS, TruthScales, samples_in};
 use crate::config::{ModelConfig, Trajectory};
-use crate::earth::{meridian_radius_m, transverse_radius_m};
-use crate::mechanization::NavState;
 use crate::rng::Streams;
 use crate::run::{Run, RunBatch};
 
@@ -53,34 +51,34 @@ pub struct IsSpec {
     pub vertical_limits_m: Vec<f64>,
 }
 
-fn reject(variable: &str, value: impl ToString, rule: &str) -> ValueError {
-    ValueError {
-        variable: variable.into(),
-        value: value.to_string(),
-        rule: rule.into(),
-    }
-}
-
 impl IsSpec {
     /// The estimate times as IMU sample indices, checked.
     pub fn samples(&self, dt_s: f64) -> Result<Vec<u64>, ValueError> {
         if self.runs < 2 {
-            return Err(reject("runs", self.runs, "must be at least 2"));
+            return Err(ValueError::new("runs", self.runs, "must be at least 2"));
         }
         if self.times_s.is_empty() {
-            return Err(reject("times", "(none)", "needs at least one time (s)"));
+            return Err(ValueError::new(
+                "times",
+                "(none)",
+                "needs at least one time (s)",
+            ));
         }
         let mut out = Vec::with_capacity(self.times_s.len());
         for &t in &self.times_s {
             if !(t.is_finite() && t > 0.0) {
-                return Err(reject("times", t, "must be finite and > 0 (s)"));
+                return Err(ValueError::new("times", t, "must be finite and > 0 (s)"));
             }
             let k = samples_in(t, dt_s);
             if k == 0 {
-                return Err(reject("times", t, "is shorter than one IMU sample"));
+                return Err(ValueError::new(
+                    "times",
+                    t,
+                    "is shorter than one IMU sample",
+                ));
             }
             if out.last().is_some_and(|&l| k <= l) {
-                return Err(reject(
+                return Err(ValueError::new(
                     "times",
                     t,
                     "must be ascending, at least one IMU sample apart",
@@ -93,7 +91,7 @@ impl IsSpec {
             ("vertical_limit_m", &self.vertical_limits_m),
         ] {
             if let Some(l) = ls.iter().find(|l| !(l.is_finite() && **l > 0.0)) {
-                return Err(reject(name, l, "must be a finite number > 0 (m)"));
+                return Err(ValueError::new(name, l, "must be a finite number > 0 (m)"));
             }
         }
         Ok(out)
@@ -232,14 +230,14 @@ impl Acc {
 
     fn push(&mut self, ch: &ChunkSums) -> Result<(), ValueError> {
         if ch.index != self.next {
-            return Err(reject(
+            return Err(ValueError::new(
                 "chunk",
                 ch.index,
-                &format!("out of order: chunk {} expected next", self.next),
+                format!("out of order: chunk {} expected next", self.next),
             ));
         }
         if ch.sums.len() != self.sums.len() {
-            return Err(reject(
+            return Err(ValueError::new(
                 "chunk",
                 ch.index,
                 "has sums of another set of limits and times",
@@ -256,38 +254,10 @@ impl Acc {
     }
 }
 
-/// Position error N/E/D (m), the expression of [`crate::run::NavErrors::between`].
-#[derive(Clone, Copy)]
-struct Scales {
-    lat: f64,
-    lon: f64,
-    h: f64,
-    rn_h: f64,
-    re_cos: f64,
-}
-
-impl Scales {
-    fn of(t: &NavState) -> Self {
-        let s = t.lat_rad.sin();
-        Self {
-            lat: t.lat_rad,
-            lon: t.lon_rad,
-            h: t.height_m,
-            rn_h: meridian_radius_m(s) + t.height_m,
-            re_cos: (transverse_radius_m(s) + t.height_m) * t.lat_rad.cos(),
-        }
-    }
-    #[inline]
-    fn error(&self, lat: f64, lon: f64, h: f64) -> [f64; 3] {
-        [
-            (lat - self.lat) * self.rn_h,
-            (lon - self.lon) * self.re_cos,
-            -(h - self.h),
-        ]
-    }
-}
-
-struct Plan<'a> {
+/// What an importance-sampling estimate runs: the configuration, the run set, its estimate
+/// times as IMU sample counts, its limits and the proposal the runs are drawn under (none:
+/// the nominal measure). It runs chunks of runs and reduces each to its exceedance sums.
+struct ExceedanceRunner<'a> {
     cfg: &'a Arc<ModelConfig>,
     spec: &'a IsSpec,
     times: Vec<u64>,
@@ -295,7 +265,7 @@ struct Plan<'a> {
     proposal: Option<&'a Arc<Proposal>>,
 }
 
-impl Plan<'_> {
+impl ExceedanceRunner<'_> {
     fn run_chunk(&self, chunk: u64, progress: &(dyn Fn(u64) + Sync)) -> ChunkSums {
         let nt = self.times.len();
         let nl = self.limits.len();
@@ -322,7 +292,7 @@ impl Plan<'_> {
                 Run::with_streams(self.cfg.clone(), streams)
             });
             let mut batch = RunBatch::<BATCH_LANES>::from_runs(self.cfg.clone(), runs);
-            let mut scales = Scales::of(batch.truth().state());
+            let mut scales = TruthScales::of(batch.truth().state());
             // Per lane: first crossing sample per limit, and the "at" flags per limit × time.
             let mut first_cross = vec![[u64::MAX; BATCH_LANES]; nl];
             let mut at = vec![[false; BATCH_LANES]; nl * nt];
@@ -332,12 +302,12 @@ impl Plan<'_> {
             for k in 1..=k_end {
                 batch.step();
                 if !fixed {
-                    scales = Scales::of(batch.truth().state());
+                    scales = TruthScales::of(batch.truth().state());
                 }
                 let [lat, lon, h] = batch.positions();
                 let is_time = self.times[j] == k;
                 for lane in 0..n_lanes {
-                    let e = scales.error(lat[lane], lon[lane], h[lane]);
+                    let e = scales.error_at(lat[lane], lon[lane], h[lane]);
                     let h2 = e[0] * e[0] + e[1] * e[1];
                     for (li, &(l, l2, axis)) in sq.iter().enumerate() {
                         let over = match axis {
@@ -363,7 +333,7 @@ impl Plan<'_> {
                     Some(t) => {
                         let t = t
                             .into_any()
-                            .downcast::<super::proposal::IsTilt>()
+                            .downcast::<super::tilt::IsTilt>()
                             .expect("the tilt installed above");
                         if t.shifted() {
                             st.shifted += 1;
@@ -393,7 +363,7 @@ impl Plan<'_> {
     }
 }
 
-impl<'a> Plan<'a> {
+impl<'a> ExceedanceRunner<'a> {
     fn new(
         cfg: &'a Arc<ModelConfig>,
         spec: &'a IsSpec,
@@ -405,13 +375,13 @@ impl<'a> Plan<'a> {
                 .last()
                 .is_some_and(|&k| k > *times.last().expect("checked"))
         {
-            return Err(reject(
+            return Err(ValueError::new(
                 "times",
                 *spec.times_s.last().expect("checked"),
                 "must reach the proposal's last crossing time",
             ));
         }
-        Ok(Plan {
+        Ok(ExceedanceRunner {
             cfg,
             spec,
             times,
@@ -497,12 +467,12 @@ pub fn run_set(
     proposal: Option<&Arc<Proposal>>,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<RunSet, ValueError> {
-    let plan = Plan::new(cfg, spec, proposal)?;
-    let mut acc = Acc::new(plan.n_sums());
-    plan.drive(0, spec.runs.div_ceil(CHUNK_RUNS), progress, &mut |ch| {
+    let runner = ExceedanceRunner::new(cfg, spec, proposal)?;
+    let mut acc = Acc::new(runner.n_sums());
+    runner.drive(0, spec.runs.div_ceil(CHUNK_RUNS), progress, &mut |ch| {
         acc.push(&ch)
     })?;
-    Ok(plan.finish(&acc))
+    Ok(runner.finish(&acc))
 }
 
 /// The chunks of runs `runs` (a part of `0..spec.runs`) of the run set [`run_set`] would
@@ -516,29 +486,29 @@ pub fn run_chunks(
     runs: std::ops::Range<u64>,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Vec<ChunkSums>, ValueError> {
-    let plan = Plan::new(cfg, spec, proposal)?;
+    let runner = ExceedanceRunner::new(cfg, spec, proposal)?;
     let shown = format!("{}..{}", runs.start, runs.end);
     if runs.start > runs.end || runs.end > spec.runs {
-        return Err(reject(
+        return Err(ValueError::new(
             "run range",
             shown,
-            &format!("must lie within 0..{} (the runs)", spec.runs),
+            format!("must lie within 0..{} (the runs)", spec.runs),
         ));
     }
     if !runs.start.is_multiple_of(CHUNK_RUNS)
         || (!runs.end.is_multiple_of(CHUNK_RUNS) && runs.end != spec.runs)
     {
-        return Err(reject(
+        return Err(ValueError::new(
             "run range",
             shown,
-            &format!(
+            format!(
                 "must start at a multiple of {CHUNK_RUNS} and end at one or at {} (the chunks the sums are reduced over)",
                 spec.runs
             ),
         ));
     }
     let mut out = Vec::new();
-    plan.drive(
+    runner.drive(
         runs.start / CHUNK_RUNS,
         runs.end.div_ceil(CHUNK_RUNS),
         progress,
@@ -557,16 +527,16 @@ pub fn reduce(
     spec: &IsSpec,
     chunks: &[ChunkSums],
 ) -> Result<RunSet, ValueError> {
-    let plan = Plan::new(cfg, spec, None)?;
-    let mut acc = Acc::new(plan.n_sums());
+    let runner = ExceedanceRunner::new(cfg, spec, None)?;
+    let mut acc = Acc::new(runner.n_sums());
     for ch in chunks {
         let first = ch.index.saturating_mul(CHUNK_RUNS);
         let size = CHUNK_RUNS.min(spec.runs.saturating_sub(first));
         if ch.w.hits != size {
-            return Err(reject(
+            return Err(ValueError::new(
                 "chunk",
                 ch.index,
-                &format!(
+                format!(
                     "holds {} runs, {size} expected for {} runs",
                     ch.w.hits, spec.runs
                 ),
@@ -576,11 +546,11 @@ pub fn reduce(
     }
     let n_chunks = spec.runs.div_ceil(CHUNK_RUNS);
     if acc.next != n_chunks {
-        return Err(reject(
+        return Err(ValueError::new(
             "chunks",
             acc.next,
-            &format!("{n_chunks} chunks are needed for {} runs", spec.runs),
+            format!("{n_chunks} chunks are needed for {} runs", spec.runs),
         ));
     }
-    Ok(plan.finish(&acc))
+    Ok(runner.finish(&acc))
 }

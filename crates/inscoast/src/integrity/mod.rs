@@ -2,9 +2,11 @@
 //! exceeding an alert limit down to 1e-9 and below, by importance sampling; coast time at a
 //! given integrity risk; protection levels from the covariance companion.
 //!
-//! - [`proposal`]: the linearisation of the full model in its standard normal draws, the
-//!   closed-form design points, the mixture proposal and its exact likelihood ratio, applied
-//!   at the random streams' one seam ([`crate::rng::Tilt`]);
+//! - [`linearisation`]: the full model linearised in its standard normal draws, by impulse
+//!   responses of the model itself;
+//! - [`proposal`]: the closed-form design points and the mixture proposal built on them;
+//! - [`tilt`]: a run's change of measure and its exact likelihood ratio, applied at the
+//!   random streams' one seam ([`crate::rng::Tilt`]);
 //! - [`estimate`]: the streamed, thread-count-independent estimator (p̂, standard error,
 //!   effective sample size) for P_at and P_by;
 //! - [`coast`]: the coast time at a risk, read off a P_by series;
@@ -19,16 +21,20 @@
 
 pub mod coast;
 pub mod estimate;
+pub mod linearisation;
 pub mod proposal;
 pub mod protection;
+pub mod tilt;
 
 pub use coast::{CoastTime, coast_time_at_risk};
 pub use estimate::{ChunkSums, Estimate, Event, IsSpec, RunSet, reduce, run_chunks, run_set};
-pub use proposal::{Linearisation, Proposal, ProposalOptions};
+pub use linearisation::Linearisation;
+pub use proposal::{Proposal, ProposalOptions};
 pub use protection::{
     KOverride, ProtectionLevel, VplMethod, protection_levels, protection_levels_with,
     second_order_down_bound_m,
 };
+pub use tilt::IsTilt;
 
 use crate::campaign::Axis;
 use crate::config::ModelConfig;
@@ -114,11 +120,11 @@ pub fn limit_plans(
 ) -> Result<Vec<LimitPlan>, ValueError> {
     let times = spec.samples(cfg.dt_s)?;
     if *times.last().expect("checked") > lin.samples {
-        return Err(ValueError {
-            variable: "times".into(),
-            value: spec.times_s.last().expect("checked").to_string(),
-            rule: "beyond the linearised duration".into(),
-        });
+        return Err(ValueError::new(
+            "times",
+            spec.times_s.last().expect("checked"),
+            "beyond the linearised duration",
+        ));
     }
     let targets: Vec<(Axis, f64)> = spec
         .horizontal_limits_m

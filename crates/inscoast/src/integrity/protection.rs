@@ -59,11 +59,11 @@ pub fn check_risk(risk: f64) -> Result<(), ValueError> {
     if risk.is_finite() && risk > 0.0 && risk < 1.0 {
         Ok(())
     } else {
-        Err(ValueError {
-            variable: "risk".into(),
-            value: risk.to_string(),
-            rule: "must be a probability in (0, 1)".into(),
-        })
+        Err(ValueError::new(
+            "risk",
+            risk,
+            "must be a probability in (0, 1)",
+        ))
     }
 }
 
@@ -178,11 +178,11 @@ pub fn protection_levels_with(
         if let Some(x) = v
             && !(x.is_finite() && x > 0.0)
         {
-            return Err(ValueError {
-                variable: name.into(),
-                value: x.to_string(),
-                rule: "a K-factor must be a finite number > 0".into(),
-            });
+            return Err(ValueError::new(
+                name,
+                x,
+                "a K-factor must be a finite number > 0",
+            ));
         }
     }
     let k_h = k.k_h.unwrap_or_else(|| k_horizontal(risk));
