@@ -1,0 +1,279 @@
+//! Mergeable central moments (mean, variance, skewness, kurtosis, min, max), the
+//! Jarque–Bera normality test with its Urzúa small-sample adjustment, and the χ² and
+//! Student-t distribution functions the tests on moments read their p-values from.
+//!
+//! Moments are accumulated with the pairwise update of Pébay (2008), so that chunks can be
+//! merged. A merge is exact in real arithmetic but not in floating point: callers that need
+//! thread-count independence merge fixed chunks in a fixed order.
+
+use serde::{Deserialize, Serialize};
+use statrs::distribution::{ChiSquared, ContinuousCDF, StudentsT};
+
+/// Count, mean, central moment sums M2..M4, min and max of a stream of numbers.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Moments {
+    /// Samples added.
+    pub n: u64,
+    /// Running mean.
+    pub mean: f64,
+    /// Sum of squared deviations from the mean.
+    pub m2: f64,
+    /// Sum of cubed deviations.
+    pub m3: f64,
+    /// Sum of fourth-power deviations.
+    pub m4: f64,
+    /// Smallest sample (∞ when empty).
+    pub min: f64,
+    /// Largest sample (−∞ when empty).
+    pub max: f64,
+}
+
+impl Default for Moments {
+    fn default() -> Self {
+        Self {
+            n: 0,
+            mean: 0.0,
+            m2: 0.0,
+            m3: 0.0,
+            m4: 0.0,
+            min: f64::INFINITY,
+            max: f64::NEG_INFINITY,
+        }
+    }
+}
+
+impl Moments {
+    /// No samples yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Moments of a slice.
+    pub fn of(xs: &[f64]) -> Self {
+        let mut m = Self::new();
+        for &x in xs {
+            m.push(x);
+        }
+        m
+    }
+
+    /// Adds one value.
+    /// Counts one magnitude `x` (m).
+    #[inline]
+    pub fn push(&mut self, x: f64) {
+        let n1 = self.n as f64;
+        self.n += 1;
+        let n = self.n as f64;
+        let delta = x - self.mean;
+        let dn = delta / n;
+        let dn2 = dn * dn;
+        let term1 = delta * dn * n1;
+        self.mean += dn;
+        self.m4 += term1 * dn2 * (n * n - 3.0 * n + 3.0) + 6.0 * dn2 * self.m2 - 4.0 * dn * self.m3;
+        self.m3 += term1 * dn * (n - 2.0) - 3.0 * dn * self.m2;
+        self.m2 += term1;
+        self.min = self.min.min(x);
+        self.max = self.max.max(x);
+    }
+
+    /// Combines two sets of moments as if all values had been pushed into one.
+    pub fn merge(&self, o: &Moments) -> Moments {
+        if self.n == 0 {
+            return *o;
+        }
+        if o.n == 0 {
+            return *self;
+        }
+        let (na, nb) = (self.n as f64, o.n as f64);
+        let n = na + nb;
+        let d = o.mean - self.mean;
+        let d2 = d * d;
+        let m2 = self.m2 + o.m2 + d2 * na * nb / n;
+        let m3 = self.m3
+            + o.m3
+            + d * d2 * na * nb * (na - nb) / (n * n)
+            + 3.0 * d * (na * o.m2 - nb * self.m2) / n;
+        let m4 = self.m4
+            + o.m4
+            + d2 * d2 * na * nb * (na * na - na * nb + nb * nb) / (n * n * n)
+            + 6.0 * d2 * (na * na * o.m2 + nb * nb * self.m2) / (n * n)
+            + 4.0 * d * (na * o.m3 - nb * self.m3) / n;
+        Moments {
+            n: self.n + o.n,
+            mean: self.mean + d * nb / n,
+            m2,
+            m3,
+            m4,
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
+    }
+
+    /// Unbiased sample variance (n − 1).
+    pub fn variance(&self) -> f64 {
+        if self.n < 2 {
+            return f64::NAN;
+        }
+        self.m2 / (self.n as f64 - 1.0)
+    }
+
+    /// Sample standard deviation (n − 1).
+    pub fn std_dev(&self) -> f64 {
+        self.variance().sqrt()
+    }
+
+    /// Mean of squares about zero, from the moments (for RMS of signed errors).
+    pub fn mean_square(&self) -> f64 {
+        self.m2 / self.n as f64 + self.mean * self.mean
+    }
+
+    /// Root mean square about zero.
+    pub fn rms(&self) -> f64 {
+        self.mean_square().sqrt()
+    }
+
+    /// Skewness from biased moments, m3 / m2^1.5 (as in Jarque–Bera).
+    pub fn skewness(&self) -> f64 {
+        let n = self.n as f64;
+        (self.m3 / n) / (self.m2 / n).powf(1.5)
+    }
+
+    /// Kurtosis (not excess) from biased moments, m4 / m2².
+    pub fn kurtosis(&self) -> f64 {
+        let n = self.n as f64;
+        (self.m4 / n) / ((self.m2 / n) * (self.m2 / n))
+    }
+}
+
+/// Result of a Jarque–Bera test.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct JarqueBera {
+    /// Sample size.
+    pub n: u64,
+    /// Sample skewness S.
+    pub skewness: f64,
+    /// Sample kurtosis K (3 for a normal distribution).
+    pub kurtosis: f64,
+    /// JB = n/6 · (S² + (K − 3)²/4).
+    pub statistic: f64,
+    /// P(χ²(2) ≥ JB) = exp(−JB/2).
+    pub p_value: f64,
+    /// Urzúa (1996) adjusted statistic (exact small-sample mean and variance of S and K).
+    pub statistic_urzua: f64,
+    /// P-value of the Urzúa statistic (χ²(2)).
+    pub p_value_urzua: f64,
+}
+
+impl JarqueBera {
+    /// Whether normality is rejected at significance level `alpha` (plain JB).
+    pub fn rejects(&self, alpha: f64) -> bool {
+        self.p_value < alpha
+    }
+}
+
+/// χ²(k) upper-tail probability, from statrs.
+pub fn chi2_sf(x: f64, k: f64) -> f64 {
+    match ChiSquared::new(k) {
+        Ok(d) => 1.0 - d.cdf(x),
+        Err(_) => f64::NAN,
+    }
+}
+
+/// χ²(k) quantile, from statrs.
+pub fn chi2_quantile(p: f64, k: f64) -> f64 {
+    match ChiSquared::new(k) {
+        Ok(d) => d.inverse_cdf(p),
+        Err(_) => f64::NAN,
+    }
+}
+
+/// Jarque–Bera test of normality from accumulated moments.
+pub fn jarque_bera_moments(m: &Moments) -> JarqueBera {
+    let n = m.n as f64;
+    let s = m.skewness();
+    let k = m.kurtosis();
+    let statistic = n / 6.0 * (s * s + (k - 3.0) * (k - 3.0) / 4.0);
+    // Urzúa: E[S²]-free standardisation with the exact finite-n moments of S and K.
+    let var_s = 6.0 * (n - 2.0) / ((n + 1.0) * (n + 3.0));
+    let mean_k = 3.0 * (n - 1.0) / (n + 1.0);
+    let var_k = 24.0 * n * (n - 2.0) * (n - 3.0) / ((n + 1.0) * (n + 1.0) * (n + 3.0) * (n + 5.0));
+    let statistic_urzua = s * s / var_s + (k - mean_k) * (k - mean_k) / var_k;
+    JarqueBera {
+        n: m.n,
+        skewness: s,
+        kurtosis: k,
+        statistic,
+        p_value: chi2_sf(statistic, 2.0),
+        statistic_urzua,
+        p_value_urzua: chi2_sf(statistic_urzua, 2.0),
+    }
+}
+
+/// Jarque–Bera test of a sample.
+pub fn jarque_bera(xs: &[f64]) -> JarqueBera {
+    jarque_bera_moments(&Moments::of(xs))
+}
+
+/// Two-sided (1 − alpha) confidence interval for σ² given a sample variance `s2` (n − 1
+/// denominator) of `n` normal values: [(n−1)s²/χ²_{1−α/2}, (n−1)s²/χ²_{α/2}].
+pub fn variance_interval(s2: f64, n: u64, alpha: f64) -> (f64, f64) {
+    let k = n as f64 - 1.0;
+    (
+        k * s2 / chi2_quantile(1.0 - alpha / 2.0, k),
+        k * s2 / chi2_quantile(alpha / 2.0, k),
+    )
+}
+
+/// Student t quantile with `df` degrees of freedom, from statrs.
+pub fn students_t_quantile(p: f64, df: f64) -> f64 {
+    match StudentsT::new(0.0, 1.0, df) {
+        Ok(d) => d.inverse_cdf(p),
+        Err(_) => f64::NAN,
+    }
+}
+
+/// Two-sided p-value of a Student t statistic with `df` degrees of freedom.
+pub fn students_t_two_sided_p(t: f64, df: f64) -> f64 {
+    match StudentsT::new(0.0, 1.0, df) {
+        Ok(d) => 2.0 * (1.0 - d.cdf(t.abs())),
+        Err(_) => f64::NAN,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn merge_equals_push_all() {
+        let xs: Vec<f64> = (0..1000)
+            .map(|i| ((i * 7919) % 1013) as f64 / 97.0)
+            .collect();
+        let all = Moments::of(&xs);
+        let merged = Moments::of(&xs[..333]).merge(&Moments::of(&xs[333..]));
+        for (a, b) in [
+            (all.mean, merged.mean),
+            (all.m2, merged.m2),
+            (all.m3, merged.m3),
+            (all.m4, merged.m4),
+        ] {
+            assert!((a - b).abs() <= 1e-9 * a.abs().max(1.0), "{a} vs {b}");
+        }
+        assert_eq!(all.min, merged.min);
+        assert_eq!(all.max, merged.max);
+    }
+
+    #[test]
+    fn jb_p_value_is_the_chi2_2_tail() {
+        // For χ²(2), P(X > x) = exp(−x/2); the study's critical value at 5 % is 5.991.
+        assert!((chi2_sf(5.991, 2.0) - 0.05).abs() < 1e-4);
+        assert!((chi2_sf(3.0, 2.0) - (-1.5f64).exp()).abs() < 1e-12);
+        // A two-point sample has S = 0, K = 1: JB = n/6 · 1 = n/6.
+        let xs: Vec<f64> = (0..600)
+            .map(|i| if i % 2 == 0 { 1.0 } else { -1.0 })
+            .collect();
+        let jb = jarque_bera(&xs);
+        assert!((jb.statistic - 100.0).abs() < 1e-9);
+        assert!(jb.rejects(0.05));
+    }
+}
