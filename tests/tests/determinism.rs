@@ -1,4 +1,4 @@
-//! Determinism (issue #4, "Determinism"): same seed → identical numbers with 1, 2 and 8
+//! Determinism: same seed → identical numbers with 1, 2 and 8
 //! threads and however a run is stepped or checkpointed; switching a source off leaves the
 //! other sources' draws unchanged; different seeds (and different runs) → independent.
 //!

@@ -1,4 +1,4 @@
-//! Growth laws, one source at a time (issue #4, "Growth laws"): deterministic exactness over
+//! Growth laws, one source at a time: deterministic exactness over
 //! 0–20 s and one hour, growth exponents by regression, Gauss–Markov σ(t) and the white/
 //! random-walk σ² laws against Monte Carlo, and the vertical-vs-horizontal ratio.
 //! Significance levels: see the crate header; each test names its α.

@@ -27,8 +27,8 @@
 use inscoast::campaign::Axis;
 use inscoast::covariance::predict;
 use inscoast::integrity::{
-    Event, IsSpec, Linearisation, MixtureOptions, Proposal, ProposalOptions, estimate_limits,
-    run_set,
+    Event, IsSpec, Linearisation, MixtureOptions, Proposal, ProposalOptions, RunSet,
+    estimate_limits, run_set,
 };
 use inscoast::{ModelConfig, Parameters, Source, SourceSet};
 use inscoast_verification::{ALPHA_INTEGRITY, Verdict};
@@ -43,6 +43,43 @@ fn z() -> f64 {
 
 fn study() -> Arc<ModelConfig> {
     Arc::new(ModelConfig::new(&Parameters::default()).unwrap())
+}
+
+/// A run set of `runs` runs for the horizontal limit `limit_m` at the one time `t_s`, under
+/// the mixture of 16 directions and a defensive share of 0.1 aimed at the linearisation's
+/// last sample.
+fn horizontal_run_set(
+    cfg: &Arc<ModelConfig>,
+    lin: &Linearisation,
+    limit_m: f64,
+    runs: u64,
+    t_s: f64,
+) -> RunSet {
+    let prop = Arc::new(
+        Proposal::new(
+            lin,
+            Axis::Horizontal,
+            limit_m,
+            &ProposalOptions {
+                directions: 16,
+                defensive: 0.1,
+                crossing_samples: vec![lin.samples],
+            },
+        )
+        .unwrap(),
+    );
+    run_set(
+        cfg,
+        &IsSpec {
+            runs,
+            times_s: vec![t_s],
+            horizontal_limits_m: vec![limit_m],
+            vertical_limits_m: vec![],
+        },
+        Some(&prop),
+        &|_| {},
+    )
+    .unwrap()
 }
 
 fn every_second(t_end: u32) -> Vec<f64> {
@@ -138,31 +175,7 @@ fn is_agrees_with_the_companion_in_the_linear_regime_down_to_1e9() {
     let mut weights = Vec::new();
     for p_target in [1e-3, 1e-5, 1e-7, 1e-9] {
         let limit = companion_limit(&cfg, 20.0, p_target);
-        let prop = Arc::new(
-            Proposal::new(
-                &lin,
-                Axis::Horizontal,
-                limit,
-                &ProposalOptions {
-                    directions: 16,
-                    defensive: 0.1,
-                    crossing_samples: vec![k],
-                },
-            )
-            .unwrap(),
-        );
-        let set = run_set(
-            &cfg,
-            &IsSpec {
-                runs: 6000,
-                times_s: vec![20.0],
-                horizontal_limits_m: vec![limit],
-                vertical_limits_m: vec![],
-            },
-            Some(&prop),
-            &|_| {},
-        )
-        .unwrap();
+        let set = horizontal_run_set(&cfg, &lin, limit, 6000, 20.0);
         let e = set.series(Axis::Horizontal, limit, Event::At)[0];
         let tol = z * e.se + MODEL_TOL * p_target;
         v.check(
@@ -219,31 +232,7 @@ fn estimator_is_unbiased_with_the_right_error_on_a_closed_form() {
             .unwrap(),
         );
         let lin = Linearisation::new(&cfg, 5).unwrap();
-        let prop = Arc::new(
-            Proposal::new(
-                &lin,
-                Axis::Horizontal,
-                limit,
-                &ProposalOptions {
-                    directions: 16,
-                    defensive: 0.1,
-                    crossing_samples: vec![5],
-                },
-            )
-            .unwrap(),
-        );
-        let set = run_set(
-            &cfg,
-            &IsSpec {
-                runs,
-                times_s: vec![0.05],
-                horizontal_limits_m: vec![limit],
-                vertical_limits_m: vec![],
-            },
-            Some(&prop),
-            &|_| {},
-        )
-        .unwrap();
+        let set = horizontal_run_set(&cfg, &lin, limit, runs, 0.05);
         let e = set.series(Axis::Horizontal, limit, Event::At)[0];
         sum += e.p;
         sum2 += e.p * e.p;

@@ -1,4 +1,4 @@
-//! Monte Carlo against the covariance companion (issue #4): per axis and per source, and for
+//! Monte Carlo against the covariance companion: per axis and per source, and for
 //! all sources together, the Monte Carlo variance at several times lies inside the χ²
 //! confidence interval around the companion's predicted σ² — stationary and in the
 //! coordinated turn; and the same check, fed a configuration with a √dt mistake in a noise
@@ -21,7 +21,7 @@
 use inscoast::covariance::predict;
 use inscoast::mutation::Defect;
 use inscoast::stats::chi2_quantile;
-use inscoast::{ModelConfig, Parameters, Source, SourceSet};
+use inscoast::{ModelConfig, Parameters, SensorNoise, Source, SourceSet};
 use inscoast_verification::checks::{self, chi2_two_sided_p};
 use inscoast_verification::mc::{config_with, independent_noise, monte_carlo};
 use inscoast_verification::{ALPHA_COVARIANCE, Verdict};
@@ -205,59 +205,39 @@ fn monte_carlo_matches_the_companion_in_the_coordinated_turn() {
 fn the_check_catches_a_sqrt_dt_mistake_in_any_noise_term() {
     let p = params();
     let alpha = ALPHA_COVARIANCE / FAMILIES / SOURCES.len() as f64;
-    // Gauss–Markov drive without √dt: the seeded defect.
-    for s in [Source::GyroGaussMarkov, Source::AccelGaussMarkov] {
-        let good = config_with(&p, &[s], Default::default(), Defect::None);
-        let bad = config_with(&p, &[s], Default::default(), Defect::MissingSqrtDt);
+    let tripped = |s: Source, good: &Arc<ModelConfig>, bad: &Arc<ModelConfig>, what: &str| {
         mc_vs_companion(
-            &bad,
-            &independent_noise(&p, &good),
+            bad,
+            &independent_noise(&p, good),
             SourceSet::of(&[s]),
             &source_axes(s),
-            &format!("{} without √dt", s.name()),
+            &format!("{} {what}", s.name()),
             alpha,
         )
         .assert_tripped();
+    };
+    // The sensor noise of `s` in a copy of `good`, changed by `mistake`.
+    let mistaken = |s: Source, good: &Arc<ModelConfig>, mistake: fn(&mut SensorNoise)| {
+        let mut bad = (**good).clone();
+        let gyro = matches!(s, Source::GyroWhite | Source::GyroRateRandomWalk);
+        mistake(if gyro { &mut bad.gyro } else { &mut bad.accel });
+        Arc::new(bad)
+    };
+    let good = |s: Source| config_with(&p, &[s], Default::default(), Defect::None);
+    // Gauss–Markov drive without √dt: the seeded defect.
+    for s in [Source::GyroGaussMarkov, Source::AccelGaussMarkov] {
+        let bad = config_with(&p, &[s], Default::default(), Defect::MissingSqrtDt);
+        tripped(s, &good(s), &bad, "without √dt");
     }
     // White noise given as a density but drawn per sample without 1/√dt.
     for s in [Source::GyroWhite, Source::AccelWhite] {
-        let good = config_with(&p, &[s], Default::default(), Defect::None);
-        let mut bad = (*good).clone();
-        let n = if s == Source::GyroWhite {
-            &mut bad.gyro
-        } else {
-            &mut bad.accel
-        };
-        n.white_sigma_per_sample = n.white_density;
-        mc_vs_companion(
-            &Arc::new(bad),
-            &independent_noise(&p, &good),
-            SourceSet::of(&[s]),
-            &source_axes(s),
-            &format!("{} σ = density", s.name()),
-            alpha,
-        )
-        .assert_tripped();
+        let bad = mistaken(s, &good(s), |n| n.white_sigma_per_sample = n.white_density);
+        tripped(s, &good(s), &bad, "σ = density");
     }
     // Rate random walk stepped without √dt.
     for s in [Source::GyroRateRandomWalk, Source::AccelRateRandomWalk] {
-        let good = config_with(&p, &[s], Default::default(), Defect::None);
-        let mut bad = (*good).clone();
-        let n = if s == Source::GyroRateRandomWalk {
-            &mut bad.gyro
-        } else {
-            &mut bad.accel
-        };
-        n.rrw_step_sigma = n.rrw_density;
-        mc_vs_companion(
-            &Arc::new(bad),
-            &independent_noise(&p, &good),
-            SourceSet::of(&[s]),
-            &source_axes(s),
-            &format!("{} step without √dt", s.name()),
-            alpha,
-        )
-        .assert_tripped();
+        let bad = mistaken(s, &good(s), |n| n.rrw_step_sigma = n.rrw_density);
+        tripped(s, &good(s), &bad, "step without √dt");
     }
 }
 

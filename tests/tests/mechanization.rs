@@ -1,4 +1,4 @@
-//! The mechanization itself (issue #2's test requirements, checked here): perfect sensors
+//! The mechanization itself: perfect sensors
 //! and a perfect initial state stay on truth, stationary and in the coordinated turn; the
 //! truth mechanization converges to the turn's RK4 reference at second order; dropping the
 //! Coriolis term, the transport rate or the gravity height correction from the INS leaves the

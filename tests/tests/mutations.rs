@@ -1,4 +1,4 @@
-//! Mutation section (issue #4, "Must show"): for each seeded defect of the model the
+//! Mutation section: for each seeded defect of the model the
 //! detector that should notice it trips. The detectors are the very functions the pass
 //! tests call, with the same tolerances, α, seeds and run counts; here they get a defective
 //! model and must return a failed verdict.
@@ -21,10 +21,15 @@ fn study() -> Parameters {
     Parameters::default()
 }
 
+/// Both deterministic detectors of the mechanization must trip on `defect`.
+fn trips_the_perfect_sensor_and_short_term_checks(defect: Defect) {
+    checks::perfect_sensors(&study(), defect).assert_tripped();
+    checks::short_term_exactness(&study(), defect).assert_tripped();
+}
+
 #[test]
 fn coriolis_sign_trips_the_perfect_sensor_and_short_term_checks() {
-    checks::perfect_sensors(&study(), Defect::CoriolisSign).assert_tripped();
-    checks::short_term_exactness(&study(), Defect::CoriolisSign).assert_tripped();
+    trips_the_perfect_sensor_and_short_term_checks(Defect::CoriolisSign);
 }
 
 #[test]
@@ -38,8 +43,7 @@ fn wrong_gravity_trips_the_perfect_sensor_and_vertical_checks() {
 
 #[test]
 fn transposed_attitude_trips_the_short_term_and_perfect_sensor_checks() {
-    checks::short_term_exactness(&study(), Defect::TransposedAttitude).assert_tripped();
-    checks::perfect_sensors(&study(), Defect::TransposedAttitude).assert_tripped();
+    trips_the_perfect_sensor_and_short_term_checks(Defect::TransposedAttitude);
 }
 
 #[test]

@@ -1,4 +1,4 @@
-//! IMU noise model (issue #4, "IMU noise model"): overlapping Allan deviation of the
+//! IMU noise model: overlapping Allan deviation of the
 //! simulated gyro and accelerometer errors (slope −½ and the white level at short cluster
 //! times, the Gauss–Markov hump near τ, slope +½ for rate random walk) and the sample
 //! autocorrelation of the Gauss–Markov bias at lag τ.

@@ -1,4 +1,4 @@
-//! Normality (issue #4, "Normality"): Jarque–Bera (plain and Urzúa, implemented once in
+//! Normality: Jarque–Bera (plain and Urzúa, implemented once in
 //! `inscoast::stats`, p-values from statrs χ²(2)) on the signed north/east/down errors of each
 //! linear source at 20 s; the rejection rate over many independent seeds; the horizontal
 //! magnitude rejected; uniform and skewed samples rejected (the test has power).
