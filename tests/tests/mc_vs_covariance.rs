@@ -164,21 +164,26 @@ fn monte_carlo_matches_the_companion_per_source_and_axis() {
     all.assert_passed();
 }
 
+/// Every source of `p` on, north and east against the companion (the vertical mixes in the
+/// tilt sources' quadratic term), at the all-sources family's α.
+fn all_sources_match_the_companion(p: &Parameters, what: &str) {
+    let cfg = Arc::new(ModelConfig::new(p).expect("defaults"));
+    mc_vs_companion(
+        &cfg,
+        &independent_noise(p, &cfg),
+        SourceSet::ALL,
+        &[0, 1],
+        what,
+        ALPHA_COVARIANCE / FAMILIES,
+    )
+    .assert_passed();
+}
+
 #[test]
 fn monte_carlo_matches_the_companion_for_all_sources_together() {
     // The study's configuration, every source on: N and E (the vertical mixes in the tilt
     // sources' quadratic term).
-    let p = Parameters::default();
-    let cfg = Arc::new(ModelConfig::new(&p).expect("defaults"));
-    mc_vs_companion(
-        &cfg,
-        &independent_noise(&p, &cfg),
-        SourceSet::ALL,
-        &[0, 1],
-        "study, all sources",
-        ALPHA_COVARIANCE / FAMILIES,
-    )
-    .assert_passed();
+    all_sources_match_the_companion(&Parameters::default(), "study, all sources");
 }
 
 #[test]
@@ -187,16 +192,7 @@ fn monte_carlo_matches_the_companion_in_the_coordinated_turn() {
         truth_trajectory: 1,
         ..Default::default()
     };
-    let cfg = Arc::new(ModelConfig::new(&p).expect("defaults"));
-    mc_vs_companion(
-        &cfg,
-        &independent_noise(&p, &cfg),
-        SourceSet::ALL,
-        &[0, 1],
-        "coordinated turn, all sources",
-        ALPHA_COVARIANCE / FAMILIES,
-    )
-    .assert_passed();
+    all_sources_match_the_companion(&p, "coordinated turn, all sources");
 }
 
 /// A factor-√dt mistake in each kind of noise term, fed through the per-source check with

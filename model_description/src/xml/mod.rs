@@ -112,7 +112,7 @@ fn write_unit_definitions(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
                         attrs.push(("factor", f));
                     }
                     w.create_element("BaseUnit")
-                        .with_attributes(attrs.iter().map(|(k, v)| (*k, v.as_str())))
+                        .with_attributes(borrowed(&attrs))
                         .write_empty()?;
                     Ok(())
                 })?;
@@ -120,6 +120,11 @@ fn write_unit_definitions(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
             Ok(())
         })?;
     Ok(())
+}
+
+/// Owned attribute pairs, borrowed the way quick-xml's `with_attributes` takes them.
+fn borrowed<'a>(attrs: &'a [(&'a str, String)]) -> impl Iterator<Item = (&'a str, &'a str)> {
+    attrs.iter().map(|(k, v)| (*k, v.as_str()))
 }
 
 /// The `ScalarVariable` attributes of a row.
@@ -178,10 +183,10 @@ fn write_model_variables(w: &mut Writer<Vec<u8>>) -> io::Result<()> {
                 let attrs = scalar_variable_attributes(v);
                 let type_attrs = type_attributes(v);
                 w.create_element("ScalarVariable")
-                    .with_attributes(attrs.iter().map(|(k, s)| (*k, s.as_str())))
+                    .with_attributes(borrowed(&attrs))
                     .write_inner_content(|w| {
                         w.create_element(v.kind.to_string())
-                            .with_attributes(type_attrs.iter().map(|(k, s)| (*k, s.as_str())))
+                            .with_attributes(borrowed(&type_attrs))
                             .write_empty()?;
                         Ok(())
                     })?;

@@ -52,6 +52,18 @@ fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
 }
 
+/// Both horizontal axes' predicted variance at `t_s` within 1e-3 of `expected_m2` (m²).
+fn assert_horizontal_variance(m: &NavMoments, t_s: f64, expected_m2: f64) {
+    let s = m.position_sigma_m();
+    for axis in 0..2 {
+        assert!(
+            rel(s[axis].powi(2), expected_m2) < 1e-3,
+            "t {t_s} axis {axis}: {} vs {expected_m2}",
+            s[axis].powi(2)
+        );
+    }
+}
+
 const TIMES: [f64; 4] = [2.0, 5.0, 10.0, 20.0];
 
 #[test]
@@ -260,14 +272,7 @@ fn accelerometer_gauss_markov_matches_its_exact_variance() {
             rel(brute, exact) < 1e-6,
             "t {t}: closed form {exact} vs integral {brute}"
         );
-        let s = pr.total[k].position_sigma_m();
-        for axis in 0..2 {
-            assert!(
-                rel(s[axis].powi(2), exact) < 1e-3,
-                "t {t} axis {axis}: {} vs {exact}",
-                s[axis].powi(2)
-            );
-        }
+        assert_horizontal_variance(&pr.total[k], t, exact);
     }
 }
 
@@ -286,14 +291,7 @@ fn gyro_gauss_markov_matches_the_integrated_autocovariance() {
             |s| 0.5 * g * (t - s).powi(2),
             gm_autocovariance(q2, tau),
         );
-        let s = pr.total[k].position_sigma_m();
-        for axis in 0..2 {
-            assert!(
-                rel(s[axis].powi(2), brute) < 1e-3,
-                "t {t} axis {axis}: {} vs {brute}",
-                s[axis].powi(2)
-            );
-        }
+        assert_horizontal_variance(&pr.total[k], t, brute);
     }
 }
 
