@@ -78,7 +78,7 @@ SOMIGLIANA_K = 0.001_931_852_652_41
 M_RATIO = OMEGA_IE_RPS**2 * A_M**2 * B_M / GM_M3PS2
 G0_MPS2 = 9.806_65  # the unit of the "g" in accelerometer parameters
 
-# --- Default parameters of the variable table (model_description/src/lib.rs; also printed
+# --- Default parameters of the variable table (model_description/src/table.rs; also printed
 # by `inscoast params`). Noise conventions as in crates/inscoast/src/config.rs with
 # gm_convention = 0 (drive = density per √s) and white_convention = 0 (σ per sample). -------
 PARAMS = {

@@ -1,4 +1,4 @@
-//! The shipped binary (issue #4, "Determinism and the FMU"): the packaged
+//! The shipped binary: the packaged
 //! `target/fmu/InsCoast.fmu`, loaded through the `fmi` crate, gives bit for bit the
 //! library's numbers, and a subset of the growth-law and normality checks passes on its
 //! outputs. Needs the FMU: `cargo xtask fmu` builds it (and `cargo xtask test` does so first);
