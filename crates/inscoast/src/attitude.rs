@@ -1,7 +1,7 @@
 //! Attitude algebra: the exact quaternion exponential of a rotation vector, and Euler angles
 //! (roll, pitch, yaw; z-y-x) of a body→NED quaternion.
 
-use crate::earth::Lane;
+use crate::earth::LaneF64;
 use nalgebra::{Quaternion, SimdBool, UnitQuaternion, Vector3};
 
 /// Exact exp of the rotation vector `phi_rad` as a unit quaternion.
@@ -16,7 +16,7 @@ pub fn exp_rotation(phi_rad: &Vector3<f64>) -> UnitQuaternion<f64> {
 
 /// Series part of [`exp_rotation`]: cos(θ/2) and sin(θ/2)/θ from θ².
 #[inline(always)]
-fn exp_series<T: Lane>(t2: T) -> (T, T) {
+fn exp_series<T: LaneF64>(t2: T) -> (T, T) {
     let c = |x: f64| T::splat(x);
     // x = θ²/4; cos(θ/2) and sin(θ/2)/θ as series in x.
     // Multiplications by the rounded reciprocals rather than divisions: a division costs
@@ -33,7 +33,7 @@ fn exp_series<T: Lane>(t2: T) -> (T, T) {
 /// [`exp_rotation`] lane by lane: the series where every lane is small, else each lane by
 /// the scalar formula, so every lane gets exactly the scalar result.
 #[inline(always)]
-pub fn exp_rotation_lanes<T: Lane>(phi_rad: &Vector3<T>) -> UnitQuaternion<T> {
+pub fn exp_rotation_lanes<T: LaneF64>(phi_rad: &Vector3<T>) -> UnitQuaternion<T> {
     let t2 = phi_rad.norm_squared();
     let (w, s) = if t2.simd_lt(T::splat(1e-4)).all() {
         exp_series(t2)
@@ -64,7 +64,7 @@ pub fn exp_rotation_lanes<T: Lane>(phi_rad: &Vector3<T>) -> UnitQuaternion<T> {
 /// `q` applied to `v` (q v q*), in exactly nalgebra's `UnitQuaternion * Vector3` order
 /// (t = 2 q⃗×v, v + w t + q⃗×t); written out so that it inlines into the SIMD paths.
 #[inline(always)]
-pub fn rotate<T: Lane>(q: &UnitQuaternion<T>, v: &Vector3<T>) -> Vector3<T> {
+pub fn rotate<T: LaneF64>(q: &UnitQuaternion<T>, v: &Vector3<T>) -> Vector3<T> {
     let (w, u) = (q.w, Vector3::new(q.i, q.j, q.k));
     let t = u.cross(v) * T::splat(2.0);
     let cross = u.cross(&t);
@@ -73,14 +73,14 @@ pub fn rotate<T: Lane>(q: &UnitQuaternion<T>, v: &Vector3<T>) -> Vector3<T> {
 
 /// `q⁻¹` applied to `v`, as nalgebra's `inverse_transform_vector` (the conjugate rotates).
 #[inline(always)]
-pub fn rotate_inverse<T: Lane>(q: &UnitQuaternion<T>, v: &Vector3<T>) -> Vector3<T> {
+pub fn rotate_inverse<T: LaneF64>(q: &UnitQuaternion<T>, v: &Vector3<T>) -> Vector3<T> {
     let c = UnitQuaternion::new_unchecked(Quaternion::new(q.w, -q.i, -q.j, -q.k));
     rotate(&c, v)
 }
 
 /// The Hamilton product a ⊗ b, in exactly nalgebra's order.
 #[inline(always)]
-pub fn compose<T: Lane>(a: &UnitQuaternion<T>, b: &UnitQuaternion<T>) -> UnitQuaternion<T> {
+pub fn compose<T: LaneF64>(a: &UnitQuaternion<T>, b: &UnitQuaternion<T>) -> UnitQuaternion<T> {
     let (a0, a1, a2, a3) = (a.i, a.j, a.k, a.w);
     let (b0, b1, b2, b3) = (b.i, b.j, b.k, b.w);
     UnitQuaternion::new_unchecked(Quaternion::new(
@@ -104,7 +104,7 @@ pub fn to_euler_rad(q: &UnitQuaternion<f64>) -> Vector3<f64> {
 
 /// Re-normalises a quaternion that has drifted by rounding.
 #[inline(always)]
-pub fn renormalize<T: Lane>(q: &UnitQuaternion<T>) -> UnitQuaternion<T> {
+pub fn renormalize<T: LaneF64>(q: &UnitQuaternion<T>) -> UnitQuaternion<T> {
     let raw = q.into_inner();
     // One Newton step of 1/sqrt: q has |q|² = 1 + ε with ε ~ 1e-16, so this is exact.
     let n2 = raw.norm_squared();

@@ -103,8 +103,8 @@ pub fn earth_rate_ned_rps(sin_lat: f64, cos_lat: f64) -> Vector3<f64> {
 /// A scalar or SIMD lane type the mechanization runs on: `f64` for one run, a SIMD vector
 /// of f64 for several runs at once. Every operation used is IEEE-exact lane by lane, so a
 /// SIMD lane produces the same bits as the scalar code.
-pub trait Lane: nalgebra::SimdRealField<Element = f64> + Copy {}
-impl<T: nalgebra::SimdRealField<Element = f64> + Copy> Lane for T {}
+pub trait LaneF64: nalgebra::SimdRealField<Element = f64> + Copy {}
+impl<T: nalgebra::SimdRealField<Element = f64> + Copy> LaneF64 for T {}
 
 /// Everything about the Earth at one point that a mechanization step needs, computed once
 /// (one square root serves both radii and gravity; reciprocals are taken once).
@@ -143,7 +143,7 @@ impl Local<f64> {
     }
 }
 
-impl<T: Lane> Local<T> {
+impl<T: LaneF64> Local<T> {
     /// As [`Local::new`] from the sine and cosine of the latitude.
     #[inline(always)]
     pub fn from_sin_cos(sin_lat: T, cos_lat: T, height_m: T, terms: &Terms) -> Self {

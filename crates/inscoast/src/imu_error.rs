@@ -7,7 +7,7 @@
 //! starts; processes advance once per sample, using their value at the sample's start.
 
 use crate::config::{ModelConfig, SensorNoise};
-use crate::earth::Lane;
+use crate::earth::LaneF64;
 use crate::mechanization::ImuSample;
 use crate::rng::{LaneStreams, Normals3, Streams};
 use crate::simd::{LaneArray, Lanes};
@@ -119,7 +119,7 @@ impl TriadErrors {
 
 /// The per-sample state of a triad in the lanes of `T` (`f64`: one run). `has_matrix` is
 /// per lane; `any_matrix` is whether any lane has one.
-struct TriadView<'a, T: Lane> {
+struct TriadView<'a, T: LaneF64> {
     constant: &'a Vector3<T>,
     matrix: &'a Matrix3<T>,
     has_matrix: T::SimdBool,
@@ -133,7 +133,7 @@ struct TriadView<'a, T: Lane> {
 /// gives three standard normals per lane from a source's streams. One function for one run
 /// and for N lanes, so that a lane computes exactly what a lone run does.
 #[inline(always)]
-fn corrupt_triad<T: Lane>(
+fn corrupt_triad<T: LaneF64>(
     t: TriadView<'_, T>,
     truth: &Vector3<T>,
     n: &SensorNoise,
@@ -242,7 +242,7 @@ impl ImuErrors {
 
 /// One triad of `N` runs in the lanes of `L`.
 #[derive(Clone, Copy)]
-struct TriadLanes<L: Lane> {
+struct TriadLanes<L: LaneF64> {
     constant: Vector3<L>,
     matrix: Matrix3<L>,
     has_matrix: L::SimdBool,
@@ -254,7 +254,7 @@ struct TriadLanes<L: Lane> {
     random_walk: Vector3<L>,
 }
 
-impl<L: Lane> TriadLanes<L> {
+impl<L: LaneF64> TriadLanes<L> {
     fn new(runs: &[(&TriadErrors, Active)]) -> Self {
         let lane = |f: &dyn Fn(&TriadErrors) -> f64| {
             let mut v = L::splat(0.0);

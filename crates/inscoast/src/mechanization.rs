@@ -10,7 +10,7 @@
 
 use crate::attitude::{compose, exp_rotation_lanes, renormalize, rotate, rotate_inverse};
 use crate::config::ModelConfig;
-use crate::earth::{A_M, E2, Lane, Local, Terms};
+use crate::earth::{A_M, E2, LaneF64, Local, Terms};
 use nalgebra::SimdBool;
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -97,7 +97,7 @@ impl NavState {
 /// of constants (and of `dt_s`) instead of dividing: divisions are the slowest operation a
 /// step has.
 #[inline(always)]
-fn small_sin_cos<T: Lane>(d: T) -> (T, T) {
+fn small_sin_cos<T: LaneF64>(d: T) -> (T, T) {
     let series = |d: T| {
         let d2 = d * d;
         (
@@ -125,7 +125,7 @@ fn small_sin_cos<T: Lane>(d: T) -> (T, T) {
 
 /// sin and cos of a + d from those of a and the small angle d.
 #[inline(always)]
-fn add_angle<T: Lane>(s: T, c: T, d: T) -> (T, T) {
+fn add_angle<T: LaneF64>(s: T, c: T, d: T) -> (T, T) {
     let (sd, cd) = small_sin_cos(d);
     (s * cd + c * sd, c * cd - s * sd)
 }
@@ -254,7 +254,7 @@ fn faults(_: &ModelConfig) -> Faults {
 /// The INS's step of configuration `cfg` for every lane (its terms, and a seeded defect in
 /// verification builds).
 #[inline]
-pub(crate) fn ins_step_lanes<T: Lane>(
+pub(crate) fn ins_step_lanes<T: LaneF64>(
     st: &mut NavLanes<T>,
     f_b: &Vector3<T>,
     w_b: &Vector3<T>,
@@ -274,7 +274,7 @@ pub(crate) fn ins_step(state: &mut NavState, s: &ImuSample, cfg: &ModelConfig) {
 /// One mechanization step for every lane: specific force `f_b` (m/s²) and angular rate
 /// `w_b` (rad/s) in body axes, held over `dt_s`.
 #[inline(always)]
-pub fn step_lanes<T: Lane>(
+pub fn step_lanes<T: LaneF64>(
     st: &mut NavLanes<T>,
     f_b: &Vector3<T>,
     w_b: &Vector3<T>,
@@ -285,7 +285,7 @@ pub fn step_lanes<T: Lane>(
 }
 
 #[inline(always)]
-fn step_with<T: Lane>(
+fn step_with<T: LaneF64>(
     st: &mut NavLanes<T>,
     f_b: &Vector3<T>,
     w_b: &Vector3<T>,

@@ -29,7 +29,7 @@
 //! `INSCOAST_SIMD=sse2|avx2|avx512` forces a path (read once per process); asking for one
 //! the CPU lacks is an error, not a silent fallback.
 
-use crate::earth::Lane;
+use crate::earth::LaneF64;
 use model_description::ValueError;
 use simba::simd::AutoSimd;
 use std::cell::Cell;
@@ -39,7 +39,7 @@ use std::sync::OnceLock;
 pub type Lanes<const N: usize> = AutoSimd<[f64; N]>;
 
 /// A lane type that converts to and from an array of its lanes.
-pub trait LaneArray<const N: usize>: Lane {
+pub trait LaneArray<const N: usize>: LaneF64 {
     /// The lane value holding `a`, lane i from `a[i]`.
     fn from_array(a: [f64; N]) -> Self;
     /// The lanes as an array.
@@ -48,7 +48,7 @@ pub trait LaneArray<const N: usize>: Lane {
 
 impl<const N: usize> LaneArray<N> for AutoSimd<[f64; N]>
 where
-    AutoSimd<[f64; N]>: Lane,
+    AutoSimd<[f64; N]>: LaneF64,
 {
     #[inline(always)]
     fn from_array(a: [f64; N]) -> Self {
