@@ -3,6 +3,7 @@
 //! makes the numbers independent of thread count, layout and how the runs were split.
 
 use super::*;
+use simba::simd::{SimdBool, SimdPartialOrd, SimdValue};
 
 /// The live state of one chunk's runs: its batches of `N` lanes, their trackers and the
 /// chunk's crossings, kept across windows of output times.
@@ -224,16 +225,30 @@ impl Engine<'_> {
         let start = st.samples;
         for (batch, gauge, trackers) in &mut st.groups {
             let mut k = start;
+            // Each lane's next limit squares as vectors, so that a sample in which no lane
+            // comes near a limit costs two compares for all lanes (spare lanes never cross).
+            let mut next_h = next_l2_lanes::<N>(trackers, |t| &t.horizontal);
+            let mut next_v = next_l2_lanes::<N>(trackers, |t| &t.vertical);
             for (jj, j) in window.clone().enumerate() {
                 let target = self.grid.sample(j);
+                let stepped = k < target;
+                let mut e_lanes = [Lanes::<N>::splat(0.0); 3];
                 while k < target {
                     batch.step();
                     k += 1;
-                    let truth = batch.truth().state();
-                    let [lat, lon, h] = batch.positions();
+                    let scales = gauge.scales(batch.truth().state());
+                    let [lat, lon, h] = batch.positions().map(Lanes::<N>::from_array);
+                    let e3 = scales.error_lanes(lat, lon, h);
+                    e_lanes = e3;
+                    let [n, ea, d] = e3;
+                    let m2h = n * n + ea * ea;
+                    let m2v = d * d;
+                    if (m2h.simd_lt(next_h) & m2v.simd_lt(next_v)).all() {
+                        continue;
+                    }
+                    let (m2h, m2v) = (m2h.to_array(), m2v.to_array());
+                    let [n, ea, d] = e3.map(|x| x.to_array());
                     for (i, lane) in trackers.iter_mut().enumerate() {
-                        let e = gauge.error_at(truth, lat[i], lon[i], h[i]);
-                        lane.e = e;
                         let r = lane.run;
                         let crossings = &mut st.crossings;
                         let mut hit = |idx: usize| {
@@ -243,10 +258,17 @@ impl Engine<'_> {
                                 c.first = Some((k, r));
                             }
                         };
-                        let (n, ea, d) = (e[0], e[1], e[2]);
-                        lane.horizontal
-                            .check(n * n + ea * ea, || n.hypot(ea), &mut hit);
-                        lane.vertical.check(d * d, || d.abs(), &mut hit);
+                        let (n, ea, d) = (n[i], ea[i], d[i]);
+                        lane.horizontal.check(m2h[i], || n.hypot(ea), &mut hit);
+                        lane.vertical.check(m2v[i], || d.abs(), &mut hit);
+                    }
+                    next_h = next_l2_lanes::<N>(trackers, |t| &t.horizontal);
+                    next_v = next_l2_lanes::<N>(trackers, |t| &t.vertical);
+                }
+                if stepped {
+                    let [n, ea, d] = e_lanes.map(|x| x.to_array());
+                    for (i, lane) in trackers.iter_mut().enumerate() {
+                        lane.e = [n[i], ea[i], d[i]];
                     }
                 }
                 for lane in trackers.iter_mut() {
@@ -407,6 +429,21 @@ impl Engine<'_> {
         driven.series.extend(last);
         Ok(driven)
     }
+}
+
+/// Each lane's next limit square on one axis as a vector (∞ in spare lanes, which never
+/// cross).
+#[inline(always)]
+fn next_l2_lanes<const N: usize>(
+    trackers: &[RunTracker],
+    axis: impl Fn(&RunTracker) -> &Limits,
+) -> Lanes<N>
+where
+    Lanes<N>: LaneArray<N>,
+{
+    Lanes::<N>::from_array(std::array::from_fn(|i| {
+        trackers.get(i).map_or(f64::INFINITY, |t| axis(t).next_l2)
+    }))
 }
 
 /// What [`Engine::drive`] yields.

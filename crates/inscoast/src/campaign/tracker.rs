@@ -3,6 +3,7 @@
 //! plus the bounded record of its errors.
 
 use super::*;
+use crate::earth::LaneF64;
 
 /// Position error (m) N/E/D of the INS against the truth, bit-identical to
 /// [`Run::errors`]`().pos_ned_m`, with the truth's radii computed once when it is stationary.
@@ -43,6 +44,18 @@ impl TruthScales {
             -(height_m - self.h),
         ]
     }
+
+    /// [`Self::error_at`] for every lane of `T` at once: the same operations in the same
+    /// order in each lane, so the same bits.
+    #[inline(always)]
+    pub(super) fn error_lanes<T: LaneF64>(&self, lat_rad: T, lon_rad: T, height_m: T) -> [T; 3] {
+        let c = T::splat;
+        [
+            (lat_rad - c(self.lat)) * c(self.rn_h),
+            (lon_rad - c(self.lon)) * c(self.re_h) * c(self.cos_lat),
+            -(height_m - c(self.h)),
+        ]
+    }
 }
 
 impl PositionError {
@@ -50,6 +63,12 @@ impl PositionError {
         let fixed =
             matches!(cfg.trajectory, Trajectory::Stationary).then(|| TruthScales::of(truth));
         Self { fixed }
+    }
+
+    /// The truth's scales at `truth` (computed once when the truth is stationary).
+    #[inline(always)]
+    pub(super) fn scales(&self, truth: &NavState) -> TruthScales {
+        self.fixed.unwrap_or_else(|| TruthScales::of(truth))
     }
 
     #[inline]
