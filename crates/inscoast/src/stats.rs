@@ -46,6 +46,80 @@ impl Default for Moments {
     }
 }
 
+/// One value into the running mean and central moment sums `[mean, M2, M3, M4]`, with
+/// n − 1 and n the counts before and after (as f64).
+#[inline(always)]
+fn push_central(n1: f64, n: f64, x: f64, [mean, m2, m3, m4]: [f64; 4]) -> [f64; 4] {
+    let delta = x - mean;
+    let dn = delta / n;
+    let dn2 = dn * dn;
+    let term1 = delta * dn * n1;
+    [
+        mean + dn,
+        m2 + term1,
+        m3 + (term1 * dn * (n - 2.0) - 3.0 * dn * m2),
+        m4 + (term1 * dn2 * (n * n - 3.0 * n + 3.0) + 6.0 * dn2 * m2 - 4.0 * dn * m3),
+    ]
+}
+
+/// `K` streams of [`Moments`] that always receive their values together (the components of
+/// one run at one time), kept field by field so that one push updates all `K` in the lanes
+/// of a vector. Stream k gets exactly the bits `Moments::push` would give it.
+#[derive(Debug, Clone, Copy)]
+pub struct MomentsK<const K: usize> {
+    n: u64,
+    mean: [f64; K],
+    m2: [f64; K],
+    m3: [f64; K],
+    m4: [f64; K],
+    min: [f64; K],
+    max: [f64; K],
+}
+
+impl<const K: usize> Default for MomentsK<K> {
+    fn default() -> Self {
+        let m = Moments::new();
+        Self {
+            n: 0,
+            mean: [m.mean; K],
+            m2: [m.m2; K],
+            m3: [m.m3; K],
+            m4: [m.m4; K],
+            min: [m.min; K],
+            max: [m.max; K],
+        }
+    }
+}
+
+impl<const K: usize> MomentsK<K> {
+    /// Adds `x[k]` to stream k.
+    #[inline(always)]
+    pub fn push(&mut self, x: [f64; K]) {
+        let n1 = self.n as f64;
+        self.n += 1;
+        let n = self.n as f64;
+        for k in 0..K {
+            let c = [self.mean[k], self.m2[k], self.m3[k], self.m4[k]];
+            [self.mean[k], self.m2[k], self.m3[k], self.m4[k]] = push_central(n1, n, x[k], c);
+            self.min[k] = self.min[k].min(x[k]);
+            self.max[k] = self.max[k].max(x[k]);
+        }
+    }
+
+    /// The `K` streams as [`Moments`].
+    pub fn to_moments(&self) -> [Moments; K] {
+        std::array::from_fn(|k| Moments {
+            n: self.n,
+            mean: self.mean[k],
+            m2: self.m2[k],
+            m3: self.m3[k],
+            m4: self.m4[k],
+            min: self.min[k],
+            max: self.max[k],
+        })
+    }
+}
+
 impl Moments {
     /// No samples yet.
     pub fn new() -> Self {
@@ -62,20 +136,13 @@ impl Moments {
     }
 
     /// Adds one value.
-    /// Counts one magnitude `x` (m).
     #[inline]
     pub fn push(&mut self, x: f64) {
         let n1 = self.n as f64;
         self.n += 1;
         let n = self.n as f64;
-        let delta = x - self.mean;
-        let dn = delta / n;
-        let dn2 = dn * dn;
-        let term1 = delta * dn * n1;
-        self.mean += dn;
-        self.m4 += term1 * dn2 * (n * n - 3.0 * n + 3.0) + 6.0 * dn2 * self.m2 - 4.0 * dn * self.m3;
-        self.m3 += term1 * dn * (n - 2.0) - 3.0 * dn * self.m2;
-        self.m2 += term1;
+        let c = [self.mean, self.m2, self.m3, self.m4];
+        [self.mean, self.m2, self.m3, self.m4] = push_central(n1, n, x, c);
         self.min = self.min.min(x);
         self.max = self.max.max(x);
     }
@@ -506,6 +573,50 @@ impl LogHistogram {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn moments_k_are_k_moments_bit_for_bit() {
+        // Values of very different scales, signs, and a NaN and infinities (min/max ignore NaN).
+        let xs: Vec<[f64; 3]> = (0..500)
+            .map(|i| {
+                let t = i as f64;
+                [
+                    (t * 0.37).sin() * 1e3,
+                    1e-9 * t * t - 0.5,
+                    match i {
+                        7 => f64::NAN,
+                        11 => f64::INFINITY,
+                        13 => f64::NEG_INFINITY,
+                        _ => (t * 1.7).cos().exp(),
+                    },
+                ]
+            })
+            .collect();
+        let mut k = MomentsK::<3>::default();
+        let mut one = [Moments::new(); 3];
+        for (j, x) in xs.iter().enumerate() {
+            k.push(*x);
+            for (m, &v) in one.iter_mut().zip(x) {
+                m.push(v);
+            }
+            if j < 7 || j % 97 == 0 {
+                let got = k.to_moments();
+                for (a, b) in got.iter().zip(&one) {
+                    assert_eq!(a.n, b.n);
+                    for (u, v) in [
+                        (a.mean, b.mean),
+                        (a.m2, b.m2),
+                        (a.m3, b.m3),
+                        (a.m4, b.m4),
+                        (a.min, b.min),
+                        (a.max, b.max),
+                    ] {
+                        assert_eq!(u.to_bits(), v.to_bits(), "after {} values", j + 1);
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn merge_equals_push_all() {

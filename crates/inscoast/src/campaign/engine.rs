@@ -217,8 +217,11 @@ impl Engine<'_> {
     {
         let w = window.len();
         let runs = self.chunk_runs(chunk);
+        // The five components of a run at a time are pushed together (field by field, in
+        // vector lanes), then handed on as `Moments`.
+        let mut moments = vec![MomentsK::<N_COMPONENTS>::default(); w];
         let mut out = ChunkWindow {
-            moments: vec![[Moments::new(); N_COMPONENTS]; w],
+            moments: Vec::new(),
             bins: vec![0; (runs.end - runs.start) as usize * w * 2],
             finished: None,
         };
@@ -275,12 +278,13 @@ impl Engine<'_> {
                     let e = lane.e;
                     let h = e[0].hypot(e[1]);
                     let v = e[2].abs();
-                    let m = &mut out.moments[jj];
-                    m[Component::North as usize].push(e[0]);
-                    m[Component::East as usize].push(e[1]);
-                    m[Component::Down as usize].push(e[2]);
-                    m[Component::Horizontal as usize].push(h);
-                    m[Component::Vertical as usize].push(v);
+                    let mut x = [0.0; N_COMPONENTS];
+                    x[Component::North as usize] = e[0];
+                    x[Component::East as usize] = e[1];
+                    x[Component::Down as usize] = e[2];
+                    x[Component::Horizontal as usize] = h;
+                    x[Component::Vertical as usize] = v;
+                    moments[jj].push(x);
                     let at = ((lane.run - runs.start) as usize * w + jj) * 2;
                     out.bins[at] = LogHistogram::bin(h) as u16;
                     out.bins[at + 1] = LogHistogram::bin(v) as u16;
@@ -292,6 +296,7 @@ impl Engine<'_> {
             }
             st.samples = k;
         }
+        out.moments = moments.iter().map(MomentsK::to_moments).collect();
         out
     }
 

@@ -31,7 +31,7 @@ use crate::mechanization::NavState;
 use crate::run::RunBatch;
 use crate::simd::{Kernel, LaneArray, Lanes, SimdPath, dispatch};
 use crate::source::{Source, SourceSet};
-use crate::stats::{JarqueBera, Moments, N_BINS, jarque_bera_moments};
+use crate::stats::{JarqueBera, Moments, MomentsK, N_BINS, jarque_bera_moments};
 use model_description::ValueError;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
