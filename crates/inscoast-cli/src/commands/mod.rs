@@ -119,17 +119,23 @@ pub fn run_scenarios(
         .map(|s| scenario_config(p, s))
         .collect::<Result<Vec<_>, _>>()?;
     let pb = progress(spec.runs * scenarios.len() as u64);
+    pb.set_message(format!("{} scenarios", scenarios.len()));
+    // The scenarios run side by side in the pool: each campaign's numbers do not depend on
+    // the threads, and one campaign's serial folds and tail chunks leave no core idle.
+    let stats = pool.install(|| {
+        use rayon::prelude::*;
+        cfgs.par_iter()
+            .map(|cfg| run_campaign(cfg, spec, &|k| pb.inc(k)))
+            .collect::<Vec<_>>()
+    });
     let mut out = Vec::new();
-    for (scenario, cfg) in scenarios.into_iter().zip(cfgs) {
-        pb.set_message(scenario.label.clone());
-        let stats = pool
-            .install(|| run_campaign(&cfg, spec, &|k| pb.inc(k)))
-            .map_err(|e| match p.likely_culprit() {
-                Some(c) if e.rule.starts_with("must be finite") => {
-                    anyhow!("{e}; likely parameter: {c}")
-                }
-                _ => e.into(),
-            })?;
+    for ((scenario, cfg), stats) in scenarios.into_iter().zip(cfgs).zip(stats) {
+        let stats = stats.map_err(|e| match p.likely_culprit() {
+            Some(c) if e.rule.starts_with("must be finite") => {
+                anyhow!("{e}; likely parameter: {c}")
+            }
+            _ => e.into(),
+        })?;
         out.push(ScenarioResult {
             scenario,
             cfg,
