@@ -225,8 +225,19 @@ impl Truth {
     }
 
     /// Produces the perfect sample of the next interval and advances the truth over it.
-    #[inline]
+    /// The stationary truth's held sample is returned inline (no call on the per-sample
+    /// path); the moving truths step out of line.
+    #[inline(always)]
     pub fn advance(&mut self, dt_s: f64) -> ImuSample {
+        match self {
+            Truth::Stationary { sample, .. } => *sample,
+            _ => self.advance_moving(dt_s),
+        }
+    }
+
+    /// [`Truth::advance`] of the turn and of the truth from inputs.
+    #[inline(never)]
+    fn advance_moving(&mut self, dt_s: f64) -> ImuSample {
         let terms = &Terms::default();
         match self {
             Truth::Stationary { sample, .. } => *sample,
