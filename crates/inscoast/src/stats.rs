@@ -98,6 +98,8 @@ impl<const K: usize> MomentsK<K> {
         let n1 = self.n as f64;
         self.n += 1;
         let n = self.n as f64;
+        // k indexes the seven field arrays and `x` alike.
+        #[allow(clippy::needless_range_loop)]
         for k in 0..K {
             let c = [self.mean[k], self.m2[k], self.m3[k], self.m4[k]];
             [self.mean[k], self.m2[k], self.m3[k], self.m4[k]] = push_central(n1, n, x[k], c);
