@@ -230,6 +230,7 @@ impl Engine<'_> {
             let mut k = start;
             // Each lane's next limit squares as vectors, so that a sample in which no lane
             // comes near a limit costs two compares for all lanes (spare lanes never cross).
+            let fixed = gauge.fixed_lanes::<Lanes<N>>();
             let mut next_h = next_l2_lanes::<N>(trackers, |t| &t.horizontal);
             let mut next_v = next_l2_lanes::<N>(trackers, |t| &t.vertical);
             for (jj, j) in window.clone().enumerate() {
@@ -239,9 +240,9 @@ impl Engine<'_> {
                 while k < target {
                     batch.step();
                     k += 1;
-                    let scales = gauge.scales(batch.truth().state());
+                    let scales = PositionError::lanes_at(fixed.as_ref(), batch.truth().state());
                     let [lat, lon, h] = batch.positions().map(Lanes::<N>::from_array);
-                    let e3 = scales.error_lanes(lat, lon, h);
+                    let e3 = scales.error(lat, lon, h);
                     e_lanes = e3;
                     let [n, ea, d] = e3;
                     let m2h = n * n + ea * ea;

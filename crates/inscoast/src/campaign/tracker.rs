@@ -45,15 +45,41 @@ impl TruthScales {
         ]
     }
 
-    /// [`Self::error_at`] for every lane of `T` at once: the same operations in the same
+    /// The scales in every lane of `T`, for [`ScalesLanes::error`].
+    #[inline(always)]
+    pub(super) fn lanes<T: LaneF64>(&self) -> ScalesLanes<T> {
+        let c = T::splat;
+        ScalesLanes {
+            lat: c(self.lat),
+            lon: c(self.lon),
+            h: c(self.h),
+            rn_h: c(self.rn_h),
+            re_h: c(self.re_h),
+            cos_lat: c(self.cos_lat),
+        }
+    }
+}
+
+/// [`TruthScales`] broadcast to the lanes of `T` (built once for the stationary truth).
+#[derive(Clone, Copy)]
+pub(super) struct ScalesLanes<T> {
+    lat: T,
+    lon: T,
+    h: T,
+    rn_h: T,
+    re_h: T,
+    cos_lat: T,
+}
+
+impl<T: LaneF64> ScalesLanes<T> {
+    /// [`TruthScales::error_at`] for every lane at once: the same operations in the same
     /// order in each lane, so the same bits.
     #[inline(always)]
-    pub(super) fn error_lanes<T: LaneF64>(&self, lat_rad: T, lon_rad: T, height_m: T) -> [T; 3] {
-        let c = T::splat;
+    pub(super) fn error(&self, lat_rad: T, lon_rad: T, height_m: T) -> [T; 3] {
         [
-            (lat_rad - c(self.lat)) * c(self.rn_h),
-            (lon_rad - c(self.lon)) * c(self.re_h) * c(self.cos_lat),
-            -(height_m - c(self.h)),
+            (lat_rad - self.lat) * self.rn_h,
+            (lon_rad - self.lon) * self.re_h * self.cos_lat,
+            -(height_m - self.h),
         ]
     }
 }
@@ -65,10 +91,24 @@ impl PositionError {
         Self { fixed }
     }
 
-    /// The truth's scales at `truth` (computed once when the truth is stationary).
+    /// The stationary truth's scales in the lanes of `T` (`None` for a moving truth: see
+    /// [`PositionError::lanes_at`]).
     #[inline(always)]
-    pub(super) fn scales(&self, truth: &NavState) -> TruthScales {
-        self.fixed.unwrap_or_else(|| TruthScales::of(truth))
+    pub(super) fn fixed_lanes<T: LaneF64>(&self) -> Option<ScalesLanes<T>> {
+        self.fixed.map(|s| s.lanes())
+    }
+
+    /// The truth's scales at `truth` in the lanes of `T`: `fixed` (from
+    /// [`PositionError::fixed_lanes`]) when the truth is stationary, else computed now.
+    #[inline(always)]
+    pub(super) fn lanes_at<T: LaneF64>(
+        fixed: Option<&ScalesLanes<T>>,
+        truth: &NavState,
+    ) -> ScalesLanes<T> {
+        match fixed {
+            Some(s) => *s,
+            None => TruthScales::of(truth).lanes(),
+        }
     }
 
     #[inline]
