@@ -3,6 +3,7 @@
 //! plus the bounded record of its errors.
 
 use super::*;
+use crate::earth::LaneF64;
 
 /// Position error (m) N/E/D of the INS against the truth, bit-identical to
 /// [`Run::errors`]`().pos_ned_m`, with the truth's radii computed once when it is stationary.
@@ -46,6 +47,44 @@ impl TruthScales {
             -(height_m - self.h),
         ]
     }
+
+    /// The scales in every lane of `T`, for [`ScalesLanes::error`].
+    #[inline(always)]
+    pub(super) fn lanes<T: LaneF64>(&self) -> ScalesLanes<T> {
+        let c = T::splat;
+        ScalesLanes {
+            lat: c(self.lat),
+            lon: c(self.lon),
+            h: c(self.h),
+            rn_h: c(self.rn_h),
+            re_h: c(self.re_h),
+            cos_lat: c(self.cos_lat),
+        }
+    }
+}
+
+/// [`TruthScales`] broadcast to the lanes of `T` (built once for the stationary truth).
+#[derive(Clone, Copy)]
+pub(super) struct ScalesLanes<T> {
+    lat: T,
+    lon: T,
+    h: T,
+    rn_h: T,
+    re_h: T,
+    cos_lat: T,
+}
+
+impl<T: LaneF64> ScalesLanes<T> {
+    /// [`TruthScales::error_at`] for every lane at once: the same operations in the same
+    /// order in each lane, so the same bits.
+    #[inline(always)]
+    pub(super) fn error(&self, lat_rad: T, lon_rad: T, height_m: T) -> [T; 3] {
+        [
+            (lat_rad - self.lat) * self.rn_h,
+            (lon_rad - self.lon) * self.re_h * self.cos_lat,
+            -(height_m - self.h),
+        ]
+    }
 }
 
 impl PositionError {
@@ -53,6 +92,26 @@ impl PositionError {
         let fixed =
             matches!(cfg.trajectory, Trajectory::Stationary).then(|| TruthScales::of(truth));
         Self { fixed }
+    }
+
+    /// The stationary truth's scales in the lanes of `T` (`None` for a moving truth: see
+    /// [`PositionError::lanes_at`]).
+    #[inline(always)]
+    pub(super) fn fixed_lanes<T: LaneF64>(&self) -> Option<ScalesLanes<T>> {
+        self.fixed.map(|s| s.lanes())
+    }
+
+    /// The truth's scales at `truth` in the lanes of `T`: `fixed` (from
+    /// [`PositionError::fixed_lanes`]) when the truth is stationary, else computed now.
+    #[inline(always)]
+    pub(super) fn lanes_at<T: LaneF64>(
+        fixed: Option<&ScalesLanes<T>>,
+        truth: &NavState,
+    ) -> ScalesLanes<T> {
+        match fixed {
+            Some(s) => *s,
+            None => TruthScales::of(truth).lanes(),
+        }
     }
 
     #[inline]
