@@ -54,23 +54,36 @@ import time
 # Runs per block of the native engine's fixed reduction; a run range starts on a block edge.
 BLOCK_RUNS = 1024
 
-# Per worker process: FMU digest -> (extracted directory, model description).
+# Per worker process: (prefix, digest) -> path of the file written from those bytes.
+_WRITTEN = {}
+
+# Per worker process: FMU path -> (extracted directory, model description).
 _EXTRACTED = {}
+
+
+def _written(data, prefix, name, executable=False):
+    """Writes ``data`` to a fresh temporary directory once per worker process; returns the path."""
+    key = (prefix, hashlib.sha256(data).hexdigest())
+    if key not in _WRITTEN:
+        d = tempfile.mkdtemp(prefix=prefix)
+        path = os.path.join(d, name)
+        with open(path, "wb") as f:
+            f.write(data)
+        if executable:
+            os.chmod(path, 0o755)
+        _WRITTEN[key] = path
+    return _WRITTEN[key]
 
 
 def _unpacked(fmu_bytes):
     """Extracts the FMU once per worker process and reuses the directory for later tasks."""
     from fmpy import extract, read_model_description
 
-    key = hashlib.sha256(fmu_bytes).hexdigest()
-    if key not in _EXTRACTED:
-        d = tempfile.mkdtemp(prefix="inscoast-fmu-")
-        path = os.path.join(d, "InsCoast.fmu")
-        with open(path, "wb") as f:
-            f.write(fmu_bytes)
-        unzipdir = extract(path, unzipdir=os.path.join(d, "unzipped"))
-        _EXTRACTED[key] = (unzipdir, read_model_description(path))
-    return _EXTRACTED[key]
+    path = _written(fmu_bytes, "inscoast-fmu-", "InsCoast.fmu")
+    if path not in _EXTRACTED:
+        unzipdir = extract(path, unzipdir=os.path.join(os.path.dirname(path), "unzipped"))
+        _EXTRACTED[path] = (unzipdir, read_model_description(path))
+    return _EXTRACTED[path]
 
 
 def _typed(md, assignments):
@@ -120,21 +133,9 @@ def run_one(run_index, fmu_bytes, seed, duration_s, step_s, assignments):
     }
 
 
-# Per worker process: binary digest -> path of the extracted executable.
-_BINARIES = {}
-
-
 def _binary(exe_bytes):
     """Writes the shipped ``inscoast`` binary once per worker process."""
-    key = hashlib.sha256(exe_bytes).hexdigest()
-    if key not in _BINARIES:
-        d = tempfile.mkdtemp(prefix="inscoast-bin-")
-        path = os.path.join(d, "inscoast")
-        with open(path, "wb") as f:
-            f.write(exe_bytes)
-        os.chmod(path, 0o755)
-        _BINARIES[key] = path
-    return _BINARIES[key]
+    return _written(exe_bytes, "inscoast-bin-", "inscoast", executable=True)
 
 
 def run_range(first, end, exe_bytes, config):
