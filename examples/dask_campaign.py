@@ -75,6 +75,17 @@ def _written(data, prefix, name, executable=False):
     return _WRITTEN[key]
 
 
+def _written_in(d, named):
+    """Writes each ``(file name, bytes)`` into directory ``d``; returns the paths in order."""
+    paths = []
+    for name, data in named:
+        path = os.path.join(d, name)
+        with open(path, "wb") as f:
+            f.write(data)
+        paths.append(path)
+    return paths
+
+
 def _unpacked(fmu_bytes):
     """Extracts the FMU once per worker process and reuses the directory for later tasks."""
     from fmpy import extract, read_model_description
@@ -170,12 +181,7 @@ def native_campaign(client, exe, a, workers):
     parts = sorted(client.gather(futures))
     task_s = sum(p[2] for p in parts)
     with tempfile.TemporaryDirectory(prefix="inscoast-merge-") as d:
-        files = []
-        for first, data, _ in parts:
-            path = os.path.join(d, f"runs_{first}.bin")
-            with open(path, "wb") as f:
-                f.write(data)
-            files.append(path)
+        files = _written_in(d, ((f"runs_{first}.bin", data) for first, data, _ in parts))
         p = subprocess.run([exe, "campaign", "--merge", *files, "--out", a.native_out],
                            capture_output=True, text=True)
         if p.returncode != 0:
@@ -328,12 +334,7 @@ def run_integrity(inscoast, args, total_runs, out, tasks, scheduler=None, worker
         if cluster is not None:
             cluster.close()
     with tempfile.TemporaryDirectory(prefix="inscoast-merge-") as d:
-        files = []
-        for lo, hi, data in parts:
-            path = os.path.join(d, f"runs-{lo}-{hi}.json")
-            with open(path, "wb") as f:
-                f.write(data)
-            files.append(path)
+        files = _written_in(d, ((f"runs-{lo}-{hi}.json", data) for lo, hi, data in parts))
         r = subprocess.run([inscoast, "integrity", "--merge", *files, "--out", out, *merge_args],
                            capture_output=True, text=True)
         if r.returncode != 0:
