@@ -101,24 +101,38 @@ pub(crate) fn external(fmu: &Path, bin: &Path, clock: &mut Clock) -> Result<()> 
         compare(&csv, reference, &grid(0.1, 0, 200))
     });
 
-    tally.check("fmpy FMU2Slave, 0.037 s steps vs own loader", || {
-        // 0.037 s steps meet the 0.1 s grid every 3.7 s: 3.7, 7.4, 11.1, 14.8, 18.5.
-        let reference = reference
-            .as_ref()
-            .map_err(|e| anyhow!("reference run: {e:#}"))?;
-        let csv = out_dir.join("fmpy_0037.csv");
-        masters_py(&py, "fmpy", fmu, &csv, "0.037", "18.5", "100")?;
-        compare(&csv, reference, &grid(3.7, 1, 5))
-    });
-
-    tally.check("libcosimpy vs own loader", || {
-        let reference = reference
-            .as_ref()
-            .map_err(|e| anyhow!("reference run: {e:#}"))?;
-        let csv = out_dir.join("libcosim.csv");
-        masters_py(&py, "libcosim", fmu, &csv, "0.01", "20", "10")?;
-        compare(&csv, reference, &grid(0.1, 1, 200))
-    });
+    // Two masters of `xtask/masters.py`: (check, master, CSV, step, stop time, every n-th grid
+    // point, the times compared). 0.037 s steps meet the 0.1 s grid every 3.7 s: 3.7, 7.4,
+    // 11.1, 14.8, 18.5.
+    for (name, master, csv, step, stop, every, expected) in [
+        (
+            "fmpy FMU2Slave, 0.037 s steps vs own loader",
+            "fmpy",
+            "fmpy_0037.csv",
+            "0.037",
+            "18.5",
+            "100",
+            grid(3.7, 1, 5),
+        ),
+        (
+            "libcosimpy vs own loader",
+            "libcosim",
+            "libcosim.csv",
+            "0.01",
+            "20",
+            "10",
+            grid(0.1, 1, 200),
+        ),
+    ] {
+        tally.check(name, || {
+            let reference = reference
+                .as_ref()
+                .map_err(|e| anyhow!("reference run: {e:#}"))?;
+            let csv = out_dir.join(csv);
+            masters_py(&py, master, fmu, &csv, step, stop, every)?;
+            compare(&csv, reference, &expected)
+        });
+    }
 
     tally.check("examples/fmpy_single_run.py", || {
         let o = capture(
