@@ -205,6 +205,14 @@ fn check_settable(state: State, var: &Variable) -> Outcome {
     }
 }
 
+/// Refuses a call whose value array is not as long as its value-reference array (`nvr`).
+fn same_length(vrs: &[u32], n_values: usize) -> Outcome {
+    if vrs.len() != n_values {
+        return Err(format!("nvr = {} but {} values given", vrs.len(), n_values));
+    }
+    Ok(())
+}
+
 /// fmi2Set*: validates every (vr, value) first and then applies them all, so a refused
 /// call changes nothing.
 pub(crate) fn set<T: Copy + std::fmt::Display>(
@@ -214,13 +222,7 @@ pub(crate) fn set<T: Copy + std::fmt::Display>(
     values: &[T],
     convert: impl Fn(T) -> Outcome<Value>,
 ) -> Outcome {
-    if vrs.len() != values.len() {
-        return Err(format!(
-            "nvr = {} but {} values given",
-            vrs.len(),
-            values.len()
-        ));
-    }
+    same_length(vrs, values.len())?;
     for (&vr, &raw) in vrs.iter().zip(values) {
         let var = lookup(kind, vr).ok_or_else(|| no_variable(kind, vr))?.var;
         check_settable(st.state, var)?;
@@ -271,13 +273,7 @@ pub(crate) fn get<T>(
     out: &mut [T],
     convert: impl Fn(Value) -> T,
 ) -> Outcome {
-    if vrs.len() != out.len() {
-        return Err(format!(
-            "nvr = {} but {} values given",
-            vrs.len(),
-            out.len()
-        ));
-    }
+    same_length(vrs, out.len())?;
     // The per-step read, outputs first: computed once per step, then copied; the deferred
     // ones are evaluated when the first of them is asked for.
     let mut done = 0;

@@ -24,6 +24,15 @@ pub(crate) fn new() -> (Instance, Arc<Collect>) {
     (i, log)
 }
 
+/// [`new`], set up at t = 0 with no stop time and taken through initialization mode.
+fn initialized() -> (Instance, Arc<Collect>) {
+    let (mut i, log) = new();
+    i.setup_experiment(0.0, None);
+    i.enter_initialization_mode();
+    i.exit_initialization_mode();
+    (i, log)
+}
+
 fn last(log: &Collect) -> String {
     log.last().1
 }
@@ -63,10 +72,7 @@ fn values_are_checked_and_a_refusal_changes_nothing() {
 
 #[test]
 fn mixed_reads_of_outputs_parameters_and_inputs_agree_with_single_reads() {
-    let (mut i, _) = new();
-    i.setup_experiment(0.0, None);
-    i.enter_initialization_mode();
-    i.exit_initialization_mode();
+    let (mut i, _) = initialized();
     i.do_step(0.0, 0.5);
     let names = [
         "pos_err_h_m",
@@ -94,10 +100,7 @@ fn mixed_reads_of_outputs_parameters_and_inputs_agree_with_single_reads() {
 
 #[test]
 fn a_non_finite_output_is_refused_when_read_and_on_every_later_read() {
-    let (mut i, log) = new();
-    i.setup_experiment(0.0, None);
-    i.enter_initialization_mode();
-    i.exit_initialization_mode();
+    let (mut i, log) = initialized();
     assert_eq!(i.do_step(0.0, 0.01), Status::Ok);
     // An INS velocity beyond f64 after the step: the outputs derived from it are not
     // finite, and the read is where they are derived and checked.
@@ -124,10 +127,7 @@ fn a_non_finite_output_is_refused_when_read_and_on_every_later_read() {
 
 #[test]
 fn a_step_that_leaves_the_ins_state_non_finite_is_refused() {
-    let (mut i, log) = new();
-    i.setup_experiment(0.0, None);
-    i.enter_initialization_mode();
-    i.exit_initialization_mode();
+    let (mut i, log) = initialized();
     let sim = i.core.sim.as_mut().unwrap();
     let mut saved = sim.save();
     saved.run.ins.vel_ned_mps.x = f64::INFINITY;

@@ -55,11 +55,9 @@ fn int_in(v: &'static Variable) -> BoxedStrategy<i32> {
     prop_oneof![Just(lo), Just(hi), lo..=hi].boxed()
 }
 
-/// One value per parameter row, in table order.
-fn parameters() -> impl Strategy<Value = Vec<Value>> {
-    let rows: Vec<BoxedStrategy<Value>> = VARIABLES
-        .iter()
-        .filter(|v| v.causality == Causality::Parameter)
+/// One value per row of causality `c`, in table order, each drawn from its declared box.
+fn values_of(c: Causality) -> impl Strategy<Value = Vec<Value>> {
+    let rows: Vec<BoxedStrategy<Value>> = rows(c)
         .map(|v| match v.kind {
             Kind::Real => real_in(v).prop_map(Value::Real).boxed(),
             Kind::Integer => int_in(v).prop_map(Value::Integer).boxed(),
@@ -69,18 +67,14 @@ fn parameters() -> impl Strategy<Value = Vec<Value>> {
     rows
 }
 
+/// One value per parameter row, in table order.
+fn parameters() -> impl Strategy<Value = Vec<Value>> {
+    values_of(Causality::Parameter)
+}
+
 /// The inputs, held for the whole coast (used when the truth comes from them).
 fn inputs() -> impl Strategy<Value = Vec<Value>> {
-    let rows: Vec<BoxedStrategy<Value>> = VARIABLES
-        .iter()
-        .filter(|v| v.causality == Causality::Input)
-        .map(|v| match v.kind {
-            Kind::Real => real_in(v).prop_map(Value::Real).boxed(),
-            Kind::Integer => int_in(v).prop_map(Value::Integer).boxed(),
-            Kind::Boolean => any::<bool>().prop_map(Value::Boolean).boxed(),
-        })
-        .collect();
-    rows
+    values_of(Causality::Input)
 }
 
 fn rows(c: Causality) -> impl Iterator<Item = &'static Variable> {
@@ -102,6 +96,19 @@ fn coast(p: &Parameters, long: bool) -> (f64, usize) {
     } else {
         ((2000.0 / p.imu_rate_hz).min(20.0), 5)
     }
+}
+
+/// A step or read the FMU refused: `fmi2Error`, and a last log line that starts with `prefix`
+/// and says what was rejected.
+fn refused(status: Status, log: &Collect, prefix: &str) -> Result<(), TestCaseError> {
+    prop_assert_eq!(status, Status::Error);
+    let msg = log.0.lock().unwrap().last().cloned().unwrap_or_default();
+    prop_assert!(
+        msg.starts_with(prefix) && msg.contains("rejected"),
+        "unclear refusal: {}",
+        msg
+    );
+    Ok(())
 }
 
 fn check_case(values: &[Value], input_values: &[Value], long: bool) -> Result<(), TestCaseError> {
@@ -155,13 +162,7 @@ fn check_case(values: &[Value], input_values: &[Value], long: bool) -> Result<()
         for k in 0..steps {
             let s = inst.do_step(k as f64 * h, h);
             if s != Status::Ok {
-                prop_assert_eq!(s, Status::Error);
-                let msg = log.0.lock().unwrap().last().cloned().unwrap_or_default();
-                prop_assert!(
-                    msg.starts_with("fmi2DoStep: ") && msg.contains("rejected"),
-                    "unclear refusal: {}",
-                    msg
-                );
+                refused(s, &log, "fmi2DoStep: ")?;
                 fmu_failed_at = Some(k);
                 break;
             }
@@ -169,13 +170,7 @@ fn check_case(values: &[Value], input_values: &[Value], long: bool) -> Result<()
             // The outputs are derived and checked on the first read after a step.
             let read = inst.get_real(&real_outputs, &mut out);
             if read != Status::Ok {
-                prop_assert_eq!(read, Status::Error);
-                let msg = log.0.lock().unwrap().last().cloned().unwrap_or_default();
-                prop_assert!(
-                    msg.starts_with("fmi2GetReal: output ") && msg.contains("rejected"),
-                    "unclear refusal: {}",
-                    msg
-                );
+                refused(read, &log, "fmi2GetReal: output ")?;
                 fmu_failed_at = Some(k);
                 break;
             }

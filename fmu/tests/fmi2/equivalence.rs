@@ -7,6 +7,25 @@ use fmi::fmi2::instance::{CoSimulation, Common};
 use inscoast::sim::Simulation;
 use model_description::{Causality, Inputs, Parameters, VARIABLES};
 
+/// Takes step `k` (from `k·h_s` to `(k + 1)·h_s`) in both and asserts every output equal;
+/// `what` starts the message of a difference.
+fn step_and_compare(
+    inst: &mut fmi::fmi2::instance::InstanceCS,
+    sim: &mut Simulation,
+    k: usize,
+    h_s: f64,
+    what: &str,
+) {
+    inst.do_step(k as f64 * h_s, h_s, true).expect("fmi2DoStep");
+    sim.advance_to((k + 1) as f64 * h_s).unwrap();
+    let (a, b) = (fmu_outputs(inst), reference_outputs(&sim.outputs()));
+    assert!(
+        a == b,
+        "{what}step {k}: FMU and in-process model differ in {:?}",
+        differing(&a, &b)
+    );
+}
+
 /// Steps `inst` and `sim` side by side from 0 in steps of `h_s`, comparing every output
 /// after every step.
 fn lockstep(inst: &mut fmi::fmi2::instance::InstanceCS, sim: &mut Simulation, h_s: f64, n: usize) {
@@ -16,14 +35,7 @@ fn lockstep(inst: &mut fmi::fmi2::instance::InstanceCS, sim: &mut Simulation, h_
         "t = 0"
     );
     for k in 0..n {
-        inst.do_step(k as f64 * h_s, h_s, true).expect("fmi2DoStep");
-        sim.advance_to((k + 1) as f64 * h_s).unwrap();
-        let (a, b) = (fmu_outputs(inst), reference_outputs(&sim.outputs()));
-        assert!(
-            a == b,
-            "step {k}: FMU and in-process model differ in {:?}",
-            differing(&a, &b)
-        );
+        step_and_compare(inst, sim, k, h_s, "");
     }
 }
 
@@ -58,10 +70,7 @@ fn inputs_and_a_moving_truth_go_through_unchanged() {
         Common::set_boolean(&mut inst, &[vr("gnss_available")], &[gnss as i32]).unwrap();
         inputs.gnss_available = gnss;
         sim.set_inputs(&inputs);
-        inst.do_step(k as f64 * 0.01, 0.01, true).unwrap();
-        sim.advance_to((k + 1) as f64 * 0.01).unwrap();
-        let (a, b) = (fmu_outputs(&mut inst), reference_outputs(&sim.outputs()));
-        assert!(a == b, "turn, step {k}: differ in {:?}", differing(&a, &b));
+        step_and_compare(&mut inst, &mut sim, k, 0.01, "turn, ");
     }
     let mut coast = [0.0];
     Common::get_real(&mut inst, &[vr("coast_time_s")], &mut coast).unwrap();
@@ -107,14 +116,7 @@ fn inputs_and_a_moving_truth_go_through_unchanged() {
         }
         inputs.gnss_available = false;
         sim.set_inputs(&inputs);
-        inst.do_step(t, 0.01, true).unwrap();
-        sim.advance_to((k + 1) as f64 * 0.01).unwrap();
-        let (a, b) = (fmu_outputs(&mut inst), reference_outputs(&sim.outputs()));
-        assert!(
-            a == b,
-            "truth inputs, step {k}: differ in {:?}",
-            differing(&a, &b)
-        );
+        step_and_compare(&mut inst, &mut sim, k, 0.01, "truth inputs, ");
     }
 }
 
