@@ -16,7 +16,7 @@
 
 mod common;
 
-use common::{bin, ok, run_line};
+use common::{absent, bin, ok, run_line, scratch};
 use std::path::{Path, PathBuf};
 
 fn readme() -> PathBuf {
@@ -25,9 +25,7 @@ fn readme() -> PathBuf {
 
 /// A copy of the README in a fresh scratch directory.
 fn copy(name: &str) -> (String, PathBuf) {
-    let d = std::env::temp_dir().join(format!("inscoast-readme-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+    let d = scratch(name);
     let text = std::fs::read_to_string(readme()).unwrap();
     let f = d.join("README.md");
     std::fs::write(&f, &text).unwrap();
@@ -275,8 +273,7 @@ fn unit_detection_needs_a_number_and_a_unit() {
 /// top-level key and every key of a scenario entry, no more, no fewer.
 #[test]
 fn the_summary_json_table_names_every_key_written() {
-    let d = std::env::temp_dir().join(format!("inscoast-readme-summary-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
+    let d = absent("summary");
     ok(run_line(
         "reproduce --runs 2 --duration-s 1 --no-figures --out {}",
         &[&d],

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{assert_refused, run, run_line};
+use common::{absent, assert_refused, run, run_line};
 
 #[test]
 fn overflowing_noise_and_bias_are_refused_before_any_run() {
@@ -55,8 +55,7 @@ fn a_campaign_that_fits_in_neither_layout_is_refused_with_the_memory_needed() {
 
 #[test]
 fn a_campaign_whose_errors_outgrow_f64_is_refused_not_reported() {
-    let dir = std::env::temp_dir().join(format!("inscoast-outgrow-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = absent("outgrow");
     let o = run_line(
         "campaign --out {} --runs 4 --duration-s 1000000 --output-interval-s 1000 --set imu_rate_hz=1 --set gyro_bias_x_dps=100",
         &[&dir],

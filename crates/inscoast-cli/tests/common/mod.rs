@@ -41,14 +41,21 @@ pub fn ok(o: Output) -> Output {
     o
 }
 
-/// A fresh, empty scratch directory for one test, named after the test file and `name`.
-pub fn scratch(name: &str) -> PathBuf {
+/// A scratch path for one test, named after the test file and `name`, that does not exist
+/// yet (for a command that must create it).
+pub fn absent(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!(
         "inscoast-{}-{name}-{}",
         env!("CARGO_CRATE_NAME"),
         std::process::id()
     ));
     let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// A fresh, empty scratch directory for one test, named after the test file and `name`.
+pub fn scratch(name: &str) -> PathBuf {
+    let d = absent(name);
     std::fs::create_dir_all(&d).unwrap();
     d
 }
