@@ -4,6 +4,22 @@
 
 use crate::{Bound, Causality, Kind, Value, ValueError, Variability, Variable};
 
+/// The parameters of the study's ten magnitudes (Table 1, the GNSS initialisation errors;
+/// Table 2, the IMU's Gauss–Markov drives and white noises): a zero turns that source off,
+/// which is how a master without a source mask runs one source alone.
+pub const STUDY_SIGMAS: [&str; 10] = [
+    "init_pos_sigma_m",
+    "init_vel_sigma_h_mps",
+    "init_vel_sigma_v_mps",
+    "init_roll_sigma_deg",
+    "init_pitch_sigma_deg",
+    "init_yaw_sigma_deg",
+    "gyro_gm_drive_dps",
+    "gyro_white_dps",
+    "accel_gm_drive_g",
+    "accel_white_g",
+];
+
 /// Looks a variable up by name.
 pub fn by_name(name: &str) -> Option<&'static Variable> {
     VARIABLES.iter().find(|v| v.name == name)

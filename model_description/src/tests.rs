@@ -131,3 +131,18 @@ fn bad_values_are_named() {
     assert_eq!(p.seed, 7);
     assert!(p.set("seed", Value::Real(7.0)).is_err());
 }
+
+#[test]
+fn the_study_sigmas_are_the_tables_nonzero_real_parameters_and_zero_is_allowed() {
+    let mut p = Parameters::default();
+    for name in STUDY_SIGMAS {
+        let v = by_name(name).unwrap_or_else(|| panic!("{name} is not in the table"));
+        assert_eq!(v.causality, Causality::Parameter, "{name}");
+        match p.get(name) {
+            Some(Value::Real(x)) => assert!(x > 0.0, "{name} = {x}: the study's default is set"),
+            other => panic!("{name}: {other:?}"),
+        }
+        p.set(name, Value::Real(0.0))
+            .unwrap_or_else(|e| panic!("zero turns {name} off: {e}"));
+    }
+}

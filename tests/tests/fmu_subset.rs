@@ -34,25 +34,11 @@ fn import() -> Fmi2Import {
     import
 }
 
-/// Every Table 1 / Table 2 magnitude, to switch all sources but one off through parameters
-/// (the FMU has no source mask; a zero σ is an inactive source).
-const SIGMAS: [&str; 10] = [
-    "init_pos_sigma_m",
-    "init_vel_sigma_h_mps",
-    "init_vel_sigma_v_mps",
-    "init_roll_sigma_deg",
-    "init_pitch_sigma_deg",
-    "init_yaw_sigma_deg",
-    "gyro_gm_drive_dps",
-    "gyro_white_dps",
-    "accel_gm_drive_g",
-    "accel_white_g",
-];
-
 /// The study's parameters with only the magnitudes named in `keep` left non-zero.
 fn only(keep: &[&str]) -> Parameters {
     let mut p = Parameters::default();
-    for name in SIGMAS {
+    // The FMU has no source mask; a zero σ is an inactive source.
+    for name in model_description::STUDY_SIGMAS {
         if !keep.contains(&name) {
             p.set(name, Value::Real(0.0)).expect("zero is valid");
         }

@@ -36,18 +36,9 @@ pub enum Defect {
     Scaled(&'static [&'static str], f64),
 }
 
-/// The random σ parameters [`Defect::DoubledSigma`] doubles.
-const RANDOM_SIGMAS: [&str; 18] = [
-    "init_pos_sigma_m",
-    "init_vel_sigma_h_mps",
-    "init_vel_sigma_v_mps",
-    "init_roll_sigma_deg",
-    "init_pitch_sigma_deg",
-    "init_yaw_sigma_deg",
-    "gyro_gm_drive_dps",
-    "gyro_white_dps",
-    "accel_gm_drive_g",
-    "accel_white_g",
+/// The random σ parameters [`Defect::DoubledSigma`] doubles beyond the study's ten
+/// ([`model_description::STUDY_SIGMAS`]).
+const MORE_RANDOM_SIGMAS: [&str; 8] = [
     "gyro_turnon_sigma_dps",
     "accel_turnon_sigma_g",
     "gyro_scale_sigma_ppm",
@@ -78,7 +69,10 @@ impl ModelConfig {
         let mut q = p.clone();
         match defect {
             Defect::DoubledSigma => {
-                for name in RANDOM_SIGMAS {
+                for name in model_description::STUDY_SIGMAS
+                    .iter()
+                    .chain(&MORE_RANDOM_SIGMAS)
+                {
                     scale(&mut q, name, 2.0);
                 }
             }

@@ -182,15 +182,14 @@ impl Truth {
             Vector3::zeros(),
             UnitQuaternion::identity(),
         );
+        // What a level body at rest senses: the stationary truth's held sample, and the
+        // external truth's until its first input arrives.
+        let at_rest =
+            || stationary_sample(cfg.lat0_rad, cfg.height0_m, &level.q_nb, &Terms::default());
         match cfg.trajectory {
             Trajectory::Stationary => Truth::Stationary {
                 state: level,
-                sample: stationary_sample(
-                    cfg.lat0_rad,
-                    cfg.height0_m,
-                    &level.q_nb,
-                    &Terms::default(),
-                ),
+                sample: at_rest(),
             },
             Trajectory::CoordinatedTurn {
                 speed_mps,
@@ -205,12 +204,7 @@ impl Truth {
             }
             Trajectory::External => Truth::External {
                 state: level,
-                sample: stationary_sample(
-                    cfg.lat0_rad,
-                    cfg.height0_m,
-                    &level.q_nb,
-                    &Terms::default(),
-                ),
+                sample: at_rest(),
             },
         }
     }
