@@ -71,6 +71,28 @@ fn sheet(p: &inscoast::Parameters, sensor: Sensor) -> (f64, f64, f64) {
     (s.white_density, floor, s.corr_time_s)
 }
 
+/// One comparison of the synthetic ADEV at `tau_s` (with its standard error) against the
+/// datasheet's `term`: within [`TOLERANCE`], and the tolerance at least [`Z_BAND`] SE wide,
+/// so that the check can tell the tolerance from the Monte Carlo noise.
+fn within_tolerance(
+    v: &mut Verdict,
+    sensor: Sensor,
+    tau_s: f64,
+    (adev, se): (f64, f64),
+    term: &str,
+    datasheet: f64,
+) {
+    let e = adev / datasheet - 1.0;
+    v.check(
+        e.abs() <= TOLERANCE && TOLERANCE >= Z_BAND * se,
+        format!(
+            "{sensor:?} ADEV({tau_s:.1} s) {adev:.4e} vs datasheet {term} {datasheet:.4e}: {:+.1} % (SE {:.2} %, band ≥ {Z_BAND} SE)",
+            100.0 * e,
+            100.0 * se
+        ),
+    );
+}
+
 /// The preset's datasheet terms against the synthetic Allan deviation; `model` is the
 /// parameter set simulated (the preset itself, or a defective reading of it).
 fn preset_check(preset: &Preset, model: &inscoast::Parameters) -> Verdict {
@@ -79,28 +101,12 @@ fn preset_check(preset: &Preset, model: &inscoast::Parameters) -> Verdict {
     for sensor in [Sensor::Gyro, Sensor::Accel] {
         let (white, floor, t) = sheet(&p, sensor);
         // ARW / VRW: τ = 1 s = M samples at 100 Hz.
-        let (a1, se1) = adev_at(model, sensor, M as f64);
-        let e1 = a1 / white - 1.0;
-        v.check(
-            e1.abs() <= TOLERANCE && TOLERANCE >= Z_BAND * se1,
-            format!(
-                "{sensor:?} ADEV(1 s) {a1:.4e} vs datasheet white density {white:.4e}: {:+.1} % (SE {:.2} %, band ≥ {Z_BAND} SE)",
-                100.0 * e1,
-                100.0 * se1
-            ),
-        );
+        let adev = adev_at(model, sensor, M as f64);
+        within_tolerance(&mut v, sensor, 1.0, adev, "white density", white);
         // Floor at τ_p = 1.89 T = M samples.
         let tau_p = imu_spec::gm_peak().0 * t;
-        let (af, sef) = adev_at(model, sensor, M as f64 / tau_p);
-        let ef = af / floor - 1.0;
-        v.check(
-            ef.abs() <= TOLERANCE && TOLERANCE >= Z_BAND * sef,
-            format!(
-                "{sensor:?} ADEV({tau_p:.1} s) {af:.4e} vs datasheet floor {floor:.4e}: {:+.1} % (SE {:.2} %)",
-                100.0 * ef,
-                100.0 * sef
-            ),
-        );
+        let adev = adev_at(model, sensor, M as f64 / tau_p);
+        within_tolerance(&mut v, sensor, tau_p, adev, "floor", floor);
     }
     v
 }
