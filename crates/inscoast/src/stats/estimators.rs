@@ -31,15 +31,21 @@ impl LineFit {
     }
 }
 
-/// Least-squares line through (x, y); `None` with fewer than three points or constant x.
-pub fn fit_line(x: &[f64], y: &[f64]) -> Option<LineFit> {
-    let n = x.len();
-    if n < 3 || y.len() != n {
+/// The length and the two means of a paired sample; `None` unless both have the same length
+/// of at least three (what a line or a correlation with n − 2 degrees of freedom needs).
+fn paired_means(a: &[f64], b: &[f64]) -> Option<(usize, f64, f64)> {
+    let n = a.len();
+    if n < 3 || b.len() != n {
         return None;
     }
     let nf = n as f64;
-    let mx = x.iter().sum::<f64>() / nf;
-    let my = y.iter().sum::<f64>() / nf;
+    Some((n, a.iter().sum::<f64>() / nf, b.iter().sum::<f64>() / nf))
+}
+
+/// Least-squares line through (x, y); `None` with fewer than three points or constant x.
+pub fn fit_line(x: &[f64], y: &[f64]) -> Option<LineFit> {
+    let (n, mx, my) = paired_means(x, y)?;
+    let nf = n as f64;
     let sxx: f64 = x.iter().map(|&a| (a - mx) * (a - mx)).sum();
     if sxx <= 0.0 {
         return None;
@@ -113,13 +119,8 @@ pub fn autocorrelation_about(x: &[f64], lag: usize, mean: f64) -> Option<f64> {
 /// Pearson correlation of two equally long samples and the two-sided p-value of H0: ρ = 0
 /// (t = r √((n−2)/(1−r²)), Student t with n − 2 df; exact for bivariate normal data).
 pub fn pearson_correlation(a: &[f64], b: &[f64]) -> Option<(f64, f64)> {
-    let n = a.len();
-    if n < 3 || b.len() != n {
-        return None;
-    }
+    let (n, ma, mb) = paired_means(a, b)?;
     let nf = n as f64;
-    let ma = a.iter().sum::<f64>() / nf;
-    let mb = b.iter().sum::<f64>() / nf;
     let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
     for (&x, &y) in a.iter().zip(b) {
         sab += (x - ma) * (y - mb);
