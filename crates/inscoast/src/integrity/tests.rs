@@ -9,6 +9,17 @@ fn cfg(sources: SourceSet) -> Arc<ModelConfig> {
     )
 }
 
+/// An importance-sampling spec: `runs` runs estimated at `times_s` against the horizontal
+/// limits `h_m` and the vertical limits `v_m`.
+fn is_spec(runs: u64, times_s: &[f64], h_m: &[f64], v_m: &[f64]) -> IsSpec {
+    IsSpec {
+        runs,
+        times_s: times_s.to_vec(),
+        horizontal_limits_m: h_m.to_vec(),
+        vertical_limits_m: v_m.to_vec(),
+    }
+}
+
 #[test]
 fn plain_run_set_counts_the_campaigns_crossings() {
     // Under the nominal measure the run set is the campaign's runs: same first crossings.
@@ -19,12 +30,7 @@ fn plain_run_set_counts_the_campaigns_crossings() {
     let camp = run_campaign(&cfg, &cs, &|_| {}).unwrap();
     let set = run_set(
         &cfg,
-        &IsSpec {
-            runs: 40,
-            times_s: vec![1.0, 2.0],
-            horizontal_limits_m: vec![0.6, 1.0],
-            vertical_limits_m: vec![0.4],
-        },
+        &is_spec(40, &[1.0, 2.0], &[0.6, 1.0], &[0.4]),
         None,
         &|_| {},
     )
@@ -42,12 +48,7 @@ fn plain_run_set_counts_the_campaigns_crossings() {
 fn importance_sampling_is_the_same_bits_for_any_thread_count() {
     let cfg = cfg(SourceSet::ALL);
     let lin = Linearisation::new(&cfg, 150).unwrap();
-    let spec = IsSpec {
-        runs: 45,
-        times_s: vec![0.5, 1.0, 1.5],
-        horizontal_limits_m: vec![1.2],
-        vertical_limits_m: vec![0.9],
-    };
+    let spec = is_spec(45, &[0.5, 1.0, 1.5], &[1.2], &[0.9]);
     let run = |threads| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -93,12 +94,7 @@ fn coast_time_interpolates_and_orders_its_interval() {
 #[test]
 fn bad_specs_are_named() {
     let cfg = cfg(SourceSet::of(&[Source::InitPosition]));
-    let mut spec = IsSpec {
-        runs: 1,
-        times_s: vec![1.0],
-        horizontal_limits_m: vec![1.0],
-        vertical_limits_m: vec![],
-    };
+    let mut spec = is_spec(1, &[1.0], &[1.0], &[]);
     assert_eq!(
         run_set(&cfg, &spec, None, &|_| {}).unwrap_err().variable,
         "runs"
@@ -129,12 +125,7 @@ fn bad_specs_are_named() {
 fn chunks_of_ranges_reduce_to_the_bits_of_one_run_set() {
     let cfg = cfg(SourceSet::ALL);
     let lin = Linearisation::new(&cfg, 200).unwrap();
-    let spec = IsSpec {
-        runs: 50,
-        times_s: vec![1.0, 2.0],
-        horizontal_limits_m: vec![1.0],
-        vertical_limits_m: vec![],
-    };
+    let spec = is_spec(50, &[1.0, 2.0], &[1.0], &[]);
     let lp = limit_plans(&cfg, &lin, &spec, &MixtureOptions::default())
         .unwrap()
         .remove(0);
