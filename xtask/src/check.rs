@@ -1,5 +1,6 @@
-//! `cargo xtask test`: fmt check, clippy `-D warnings`, packaging, every workspace test, then
-//! the external FMI masters on the packaged FMU from a venv made here (`target/venv`):
+//! `cargo xtask test`: fmt check, packaging (with the venv `target/venv` made alongside), one
+//! build of every target linted by clippy at `-D warnings`, every workspace test (the binaries
+//! run by `testrun`, then the doc tests), then the external FMI masters on the packaged FMU:
 //! `fmpy validate`, `fmutool -check`, an `fmpy simulate` co-simulation, a hand-stepped fmpy
 //! run with an odd step size, a libcosim run, the fmpy example and the Dask campaign (the FMU
 //! on 2 workers against the native CLI, run by run). Master results are compared value by
@@ -124,8 +125,8 @@ fn clippy_env() -> Result<Vec<(String, String)>> {
 /// test command spends its time on this machine.
 pub(crate) struct Clock {
     start: std::time::Instant,
-    /// Step, seconds, and whether it ran alongside another step (not in the total).
-    steps: Vec<(String, f64, bool)>,
+    /// Step and seconds; a step that ran alongside another is named in brackets.
+    steps: Vec<(String, f64)>,
 }
 
 impl Default for Clock {
@@ -142,19 +143,19 @@ impl Clock {
         let start = std::time::Instant::now();
         let r = f();
         self.steps
-            .push((step.to_string(), start.elapsed().as_secs_f64(), false));
+            .push((step.to_string(), start.elapsed().as_secs_f64()));
         r
     }
 
     /// A step that ran alongside the others: listed, but its time is inside theirs.
     pub(crate) fn overlapped(&mut self, step: &str, seconds: f64) {
-        self.steps.push((format!("({step})"), seconds, true));
+        self.steps.push((format!("({step})"), seconds));
     }
 
     pub(crate) fn report(&self) {
         println!("\nxtask test: wall time per step (a step in brackets ran alongside the others)");
         println!("| step | s |\n|---|---|");
-        for (step, s, _) in &self.steps {
+        for (step, s) in &self.steps {
             println!("| {step} | {s:.1} |");
         }
         let total = self.start.elapsed().as_secs_f64();

@@ -4,9 +4,10 @@
 //!   from the variable table, zip `target/fmu/InsCoast.fmu`, then load the packaged file
 //!   through the project's own fmi2 loader and run the default experiment once (needs no
 //!   libclang).
-//! - `test`: the one test command: a venv with the external masters and the libclang wheel,
-//!   fmt check, clippy `-D warnings`, `fmu`, every workspace test, then the external FMI
-//!   masters (fmpy, fmutool, libcosimpy, Dask), compared with the own loader's run.
+//! - `test`: the one test command: fmt check, `fmu` with a venv of the external masters and
+//!   the libclang wheel made alongside, one build of every target linted by clippy `-D
+//!   warnings`, every workspace test, then the external FMI masters (fmpy, fmutool,
+//!   libcosimpy, Dask), compared with the own loader's run.
 //! - `masters`: only that last part, on the FMU already packaged.
 //! - `memcheck`: valgrind memcheck of a representative FMU session run by a C host.
 //! - `scaling`: the campaign engine's scaling table (10³–10⁶ runs, 1 and 2 threads).

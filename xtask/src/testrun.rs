@@ -1,6 +1,6 @@
 //! The test step of `cargo xtask test`: one cargo build of every target, then every test
 //! binary that build made, run by this process two at a time instead of one after another by
-//! `cargo test`, and last the doc tests.
+//! `cargo test` (the doc tests follow in `check`).
 //!
 //! Many binaries hold one long test (a property test, a single campaign) that keeps one core
 //! busy; two of them side by side keep both cores of the CI machine busy. Each binary still
