@@ -242,7 +242,7 @@ impl Engine<'_> {
                     k += 1;
                     let scales = PositionError::lanes_at(fixed.as_ref(), batch.truth().state());
                     let [lat, lon, h] = batch.positions().map(Lanes::<N>::from_array);
-                    let e3 = scales.error(lat, lon, h);
+                    let e3 = scales.error_at(lat, lon, h);
                     e_lanes = e3;
                     let [n, ea, d] = e3;
                     let m2h = n * n + ea * ea;

@@ -12,16 +12,17 @@ pub(super) struct PositionError {
 }
 
 /// The truth's position and radii at one point: the position error of any INS point against
-/// it by the expression of [`crate::run::NavErrors::between`], bit for bit. The engine and
-/// the integrity estimator both measure errors with it.
+/// it by the expression of [`crate::run::NavErrors::between`], bit for bit. `T` is `f64` for
+/// one run, or the lanes of a batch (the scales broadcast, built once for the stationary
+/// truth). The engine and the integrity estimator both measure errors with it.
 #[derive(Clone, Copy)]
-pub(crate) struct TruthScales {
-    lat: f64,
-    lon: f64,
-    h: f64,
-    rn_h: f64,
-    re_h: f64,
-    cos_lat: f64,
+pub(crate) struct TruthScales<T = f64> {
+    lat: T,
+    lon: T,
+    h: T,
+    rn_h: T,
+    re_h: T,
+    cos_lat: T,
 }
 
 impl TruthScales {
@@ -38,21 +39,11 @@ impl TruthScales {
         }
     }
 
-    /// The same expression, in the same order, as [`crate::run::NavErrors::between`].
-    #[inline]
-    pub(crate) fn error_at(&self, lat_rad: f64, lon_rad: f64, height_m: f64) -> [f64; 3] {
-        [
-            (lat_rad - self.lat) * self.rn_h,
-            (lon_rad - self.lon) * self.re_h * self.cos_lat,
-            -(height_m - self.h),
-        ]
-    }
-
-    /// The scales in every lane of `T`, for [`ScalesLanes::error`].
+    /// The scales in every lane of `T`.
     #[inline(always)]
-    pub(super) fn lanes<T: LaneF64>(&self) -> ScalesLanes<T> {
+    pub(super) fn lanes<T: LaneF64>(&self) -> TruthScales<T> {
         let c = T::splat;
-        ScalesLanes {
+        TruthScales {
             lat: c(self.lat),
             lon: c(self.lon),
             h: c(self.h),
@@ -63,22 +54,11 @@ impl TruthScales {
     }
 }
 
-/// [`TruthScales`] broadcast to the lanes of `T` (built once for the stationary truth).
-#[derive(Clone, Copy)]
-pub(super) struct ScalesLanes<T> {
-    lat: T,
-    lon: T,
-    h: T,
-    rn_h: T,
-    re_h: T,
-    cos_lat: T,
-}
-
-impl<T: LaneF64> ScalesLanes<T> {
-    /// [`TruthScales::error_at`] for every lane at once: the same operations in the same
-    /// order in each lane, so the same bits.
+impl<T: LaneF64> TruthScales<T> {
+    /// The same expression, in the same order, as [`crate::run::NavErrors::between`]; in
+    /// lanes, the same operations in every lane, so the same bits as one run.
     #[inline(always)]
-    pub(super) fn error(&self, lat_rad: T, lon_rad: T, height_m: T) -> [T; 3] {
+    pub(crate) fn error_at(&self, lat_rad: T, lon_rad: T, height_m: T) -> [T; 3] {
         [
             (lat_rad - self.lat) * self.rn_h,
             (lon_rad - self.lon) * self.re_h * self.cos_lat,
@@ -97,7 +77,7 @@ impl PositionError {
     /// The stationary truth's scales in the lanes of `T` (`None` for a moving truth: see
     /// [`PositionError::lanes_at`]).
     #[inline(always)]
-    pub(super) fn fixed_lanes<T: LaneF64>(&self) -> Option<ScalesLanes<T>> {
+    pub(super) fn fixed_lanes<T: LaneF64>(&self) -> Option<TruthScales<T>> {
         self.fixed.map(|s| s.lanes())
     }
 
@@ -105,9 +85,9 @@ impl PositionError {
     /// [`PositionError::fixed_lanes`]) when the truth is stationary, else computed now.
     #[inline(always)]
     pub(super) fn lanes_at<T: LaneF64>(
-        fixed: Option<&ScalesLanes<T>>,
+        fixed: Option<&TruthScales<T>>,
         truth: &NavState,
-    ) -> ScalesLanes<T> {
+    ) -> TruthScales<T> {
         match fixed {
             Some(s) => *s,
             None => TruthScales::of(truth).lanes(),
