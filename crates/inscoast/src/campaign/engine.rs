@@ -242,16 +242,15 @@ impl Engine<'_> {
                     k += 1;
                     let scales = PositionError::lanes_at(fixed.as_ref(), batch.truth().state());
                     let [lat, lon, h] = batch.positions().map(Lanes::<N>::from_array);
-                    let e3 = scales.error_at(lat, lon, h);
-                    e_lanes = e3;
-                    let [n, ea, d] = e3;
+                    e_lanes = scales.error_at(lat, lon, h);
+                    let [n, ea, d] = e_lanes;
                     let m2h = n * n + ea * ea;
                     let m2v = d * d;
                     if (m2h.simd_lt(next_h) & m2v.simd_lt(next_v)).all() {
                         continue;
                     }
                     let (m2h, m2v) = (m2h.to_array(), m2v.to_array());
-                    let [n, ea, d] = e3.map(|x| x.to_array());
+                    let [n, ea, d] = e_lanes.map(|x| x.to_array());
                     for (i, lane) in trackers.iter_mut().enumerate() {
                         let r = lane.run;
                         let crossings = &mut st.crossings;
