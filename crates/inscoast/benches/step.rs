@@ -1,7 +1,7 @@
 //! Cost of one IMU sample of a full run: truth + INS mechanization + error sources.
 //! `cargo bench -p inscoast --bench step`. `single/*`: one run, one sample per iteration
 //! (what the FMU does); `batch/<path>/*`: one batch of runs in the SIMD lanes of each path
-//! this CPU has (4 lanes SSE2/AVX2, 8 lanes AVX-512), reported per run-sample.
+//! this CPU has (4 lanes SSE2, 8 lanes AVX2 and AVX-512), reported per run-sample.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use inscoast::RunBatch;

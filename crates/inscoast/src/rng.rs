@@ -122,6 +122,25 @@ fn ziggurat_x() -> &'static [f64; 257] {
     })
 }
 
+/// The ziggurat's layer edges, as the scalar loop reads them (`x`) and as the vector kernels
+/// do (`pairs[i]` = (x_i, x_{i+1}) side by side, both edges of a layer in one load).
+#[derive(Debug)]
+struct ZigTables {
+    x: [f64; 257],
+    pairs: [[f64; 2]; 256],
+}
+
+fn zig_tables() -> &'static ZigTables {
+    static T: OnceLock<ZigTables> = OnceLock::new();
+    T.get_or_init(|| {
+        let x = *ziggurat_x();
+        ZigTables {
+            x,
+            pairs: std::array::from_fn(|i| [x[i], x[i + 1]]),
+        }
+    })
+}
+
 /// `N` standard normal draws, lane `l` from the stream whose counter is `counters[l]`; the
 /// counters advance. Lane `l` is exactly `rand_distr::StandardNormal` sampled from a
 /// SplitMix64 with that counter, whatever `N` is and whichever lanes reject. Inside
@@ -131,19 +150,20 @@ fn ziggurat_x() -> &'static [f64; 257] {
 /// header).
 #[inline(always)]
 pub fn standard_normals<const N: usize>(source: Source, counters: &mut [u64; N]) -> [f64; N] {
-    standard_normals_on(VerifiedPath::current(), ziggurat_x(), source, counters)
+    standard_normals_on(VerifiedPath::current(), zig_tables(), source, counters)
 }
 
 /// [`standard_normals`] with the path and the table looked up once by the caller.
 #[inline(always)]
 fn standard_normals_on<const N: usize>(
     path: VerifiedPath,
-    x_tab: &[f64; 257],
+    tabs: &ZigTables,
     _source: Source,
     counters: &mut [u64; N],
 ) -> [f64; N] {
     let mut z = [0.0; N];
-    let reject = match crate::simd::ziggurat_first(path, counters, x_tab, &mut z) {
+    let x_tab = &tabs.x;
+    let reject = match crate::simd::ziggurat_first(path, counters, &tabs.pairs, &mut z) {
         Some(r) => r,
         None => {
             let mut reject = [false; N];
@@ -182,13 +202,14 @@ fn standard_normals_on<const N: usize>(
 #[inline(always)]
 fn standard_normals3_on<const N: usize>(
     path: VerifiedPath,
-    x_tab: &[f64; 257],
+    tabs: &ZigTables,
     source: Source,
     counters: &mut [u64; N],
 ) -> [[f64; N]; 3] {
     let mut z = [[0.0; N]; 3];
-    let Some(reject) = crate::simd::ziggurat_first_k::<N, 3>(path, counters, x_tab, &mut z) else {
-        return std::array::from_fn(|_| standard_normals_on(path, x_tab, source, counters));
+    let Some(reject) = crate::simd::ziggurat_first_k::<N, 3>(path, counters, &tabs.pairs, &mut z)
+    else {
+        return std::array::from_fn(|_| standard_normals_on(path, tabs, source, counters));
     };
     let any = reject[0] | reject[1] | reject[2];
     if any == 0 {
@@ -197,10 +218,10 @@ fn standard_normals3_on<const N: usize>(
     // The redraws index lanes at run time: done on a copy, so that the common return above
     // can keep the candidates in registers.
     let mut fixed = z;
-    for l in 0..N {
-        if any >> l & 1 == 0 {
-            continue;
-        }
+    let mut left = any;
+    while left != 0 {
+        let l = left.trailing_zeros() as usize;
+        left &= left - 1;
         let k = (0..3).find(|&k| reject[k] >> l & 1 != 0).unwrap_or(0);
         // The kernel advanced every counter by 3γ; draw k started k·γ after the start.
         let key = counters[l].wrapping_sub(GAMMA.wrapping_mul(3 - k as u64));
@@ -285,7 +306,7 @@ impl Streams {
         let x = &mut self.rngs[source.index()].x;
         let z = standard_normals_on(
             VerifiedPath::BASELINE,
-            ziggurat_x(),
+            zig_tables(),
             source,
             std::array::from_mut(x),
         )[0];
@@ -344,7 +365,7 @@ where
         }
         let [mut x, mut y, mut z] = standard_normals3_on(
             self.path,
-            self.x_tab,
+            self.tabs,
             source,
             &mut self.counters[source.index()],
         );
@@ -376,7 +397,7 @@ pub struct LaneStreams<const N: usize> {
     tilted: bool,
     /// The path the batch was built on and the ziggurat table, looked up once.
     path: VerifiedPath,
-    x_tab: &'static [f64; 257],
+    tabs: &'static ZigTables,
 }
 
 /// Streams are equal when their counters are (tilts and the path do not change the draws).
@@ -400,7 +421,7 @@ impl<const N: usize> LaneStreams<N> {
             tilted: tilts.iter().any(|t| t.0.is_some()),
             tilts,
             path: VerifiedPath::current(),
-            x_tab: ziggurat_x(),
+            tabs: zig_tables(),
         }
     }
 
@@ -409,7 +430,7 @@ impl<const N: usize> LaneStreams<N> {
     pub fn normals(&mut self, source: Source) -> [f64; N] {
         let mut z = standard_normals_on(
             self.path,
-            self.x_tab,
+            self.tabs,
             source,
             &mut self.counters[source.index()],
         );
@@ -519,7 +540,7 @@ mod tests {
             for _ in 0..draws {
                 let z = standard_normals3_on(
                     VerifiedPath::current(),
-                    ziggurat_x(),
+                    zig_tables(),
                     Source::AccelWhite,
                     &mut counters,
                 );

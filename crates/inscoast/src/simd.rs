@@ -9,8 +9,12 @@
 //! | path | lanes | compiled for |
 //! |---|---|---|
 //! | `avx512` | 8 | AVX-512F/DQ/VL |
-//! | `avx2` | 4 | AVX2 |
+//! | `avx2` | 8 (two registers) | AVX2 |
 //! | `sse2` | 4 (two pairs) | the baseline |
+//!
+//! AVX2 takes two registers of four lanes per value: the mechanization's step is a long chain
+//! of dependent operations, and two independent halves side by side keep the ports busy
+//! (with 16 vector registers, the spills this costs are cheaper than the idle cycles).
 //!
 //! **Same bits on every path.** A lane only ever sees IEEE-754 add, subtract, multiply,
 //! divide, square root, compare and select, in the same order as the scalar code (they are
@@ -19,7 +23,7 @@
 //! source asks for `mul_add`), no approximate instruction (`rcp`, `rsqrt`) is used, and
 //! transcendental functions run lane by lane through the scalar libm. The one hand-written
 //! kernel, the ziggurat's first attempt ([`ziggurat_first`]: SplitMix64 counters, table
-//! gathers, one multiply and a compare), uses only integer operations and those exact float
+//! loads, one multiply and a compare), uses only integer operations and those exact float
 //! operations, on AVX2 and AVX-512 for the batch's lane count; elsewhere the generic lane
 //! loop runs. A batch learns its path from the [`dispatch`] it is built in
 //! ([`VerifiedPath::current`]). Run i therefore
@@ -65,7 +69,7 @@ where
 pub enum SimdPath {
     /// SSE2, 4 lanes (two registers): the x86-64 baseline.
     Sse2,
-    /// AVX2, 4 lanes.
+    /// AVX2, 8 lanes (two registers).
     Avx2,
     /// AVX-512F/DQ/VL, 8 lanes.
     Avx512,
@@ -92,8 +96,8 @@ impl SimdPath {
     /// Runs per batch on this path.
     pub fn lanes(self) -> usize {
         match self {
-            SimdPath::Avx512 => 8,
-            SimdPath::Sse2 | SimdPath::Avx2 => 4,
+            SimdPath::Avx512 | SimdPath::Avx2 => 8,
+            SimdPath::Sse2 => 4,
         }
     }
 
@@ -240,22 +244,22 @@ const GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
 const MIX1: u64 = 0xBF58_476D_1CE4_E5B9;
 const MIX2: u64 = 0x94D0_49BB_1331_11EB;
 
-/// The ziggurat's first attempt in all lanes at once with the path's integer multiplies and
-/// gathers, where the path has them for `N` lanes (`None` otherwise: the caller runs its
-/// lane loop). Lane `l`: advance `counters[l]` by γ, mix it into 64 bits b, layer
-/// i = b & 255, uniform u = float(2 + (b >> 12)·2⁻⁵¹) − 3, candidate `z[l]` = u·x_i, and bit
-/// `l` of the result set where |z| ≥ x_{i+1} (the lane must be drawn again). Integer ops
-/// and one IEEE multiply, subtract and compare per lane: the same bits as the lane loop in
-/// [`crate::rng::standard_normals`].
+/// The ziggurat's first attempt in all lanes at once with the path's integer multiplies,
+/// where the path has them for `N` lanes (`None` otherwise: the caller runs its lane loop).
+/// Lane `l`: advance `counters[l]` by γ, mix it into 64 bits b, layer i = b & 255, uniform
+/// u = float(2 + (b >> 12)·2⁻⁵¹) − 3, candidate `z[l]` = u·x_i, and bit `l` of the result
+/// set where |z| ≥ x_{i+1} (the lane must be drawn again). `pairs[i]` is (x_i, x_{i+1}).
+/// Integer ops and one IEEE multiply, subtract and compare per lane: the same bits as the
+/// lane loop in [`crate::rng::standard_normals`].
 #[inline(always)]
 pub fn ziggurat_first<const N: usize>(
     path: VerifiedPath,
     counters: &mut [u64; N],
-    tab: &[f64; 257],
+    pairs: &[[f64; 2]; 256],
     z: &mut [f64; N],
 ) -> Option<u32> {
     let mut z3 = [[0.0; N]; 1];
-    let r = ziggurat_first_k::<N, 1>(path, counters, tab, &mut z3)?;
+    let r = ziggurat_first_k::<N, 1>(path, counters, pairs, &mut z3)?;
     *z = z3[0];
     Some(r[0])
 }
@@ -264,7 +268,11 @@ pub fn ziggurat_first<const N: usize>(
 #[inline(always)]
 pub fn has_ziggurat_kernel<const N: usize>(path: VerifiedPath) -> bool {
     cfg!(target_arch = "x86_64")
-        && ((N == 8 && path.0 == SimdPath::Avx512) || (N == 4 && path.0 == SimdPath::Avx2))
+        && match path.0 {
+            SimdPath::Avx512 => N & 7 == 0,
+            SimdPath::Avx2 => N & 3 == 0,
+            SimdPath::Sse2 => false,
+        }
 }
 
 /// `K` successive first attempts per lane (draws `k = 0..K` of each lane's stream, counters
@@ -272,82 +280,117 @@ pub fn has_ziggurat_kernel<const N: usize>(path: VerifiedPath) -> bool {
 /// candidates in `z[k]`, the reject bits of draw `k` in the k-th mask. A lane that rejects
 /// draw k leaves its later candidates meaningless (the real draw k consumes more words);
 /// the caller redraws that lane from draw k on.
+///
+/// The table is read with one 16-byte load per lane (x_i and x_{i+1} side by side) and two
+/// shuffles per vector rather than with gather instructions: on the project's machine (an
+/// Ice Lake Xeon) two gathers per vector took about twice as long as these loads (gathers
+/// are microcoded on CPUs patched against gather data sampling).
 #[inline(always)]
 pub fn ziggurat_first_k<const N: usize, const K: usize>(
     path: VerifiedPath,
     counters: &mut [u64; N],
-    tab: &[f64; 257],
+    pairs: &[[f64; 2]; 256],
     z: &mut [[f64; N]; K],
 ) -> Option<[u32; K]> {
     #[cfg(target_arch = "x86_64")]
     {
-        if N == 8 && path.0 == SimdPath::Avx512 {
-            let c: &mut [u64; 8] = counters.as_mut_slice().try_into().ok()?;
-            // SAFETY: N == 8, so `[[f64; N]; K]` is `[[f64; 8]; K]`; a `VerifiedPath` of
-            // Avx512 exists only where the CPU has it.
+        if has_ziggurat_kernel::<N>(path) {
+            // SAFETY: a `VerifiedPath` of a path exists only where the CPU has it, and the
+            // kernels take any N that is a multiple of their vector width (checked by
+            // `has_ziggurat_kernel`).
             return Some(unsafe {
-                first_attempt_x8::<K>(c, tab, &mut *(z as *mut [[f64; N]; K]).cast())
-            });
-        }
-        if N == 4 && path.0 == SimdPath::Avx2 {
-            let c: &mut [u64; 4] = counters.as_mut_slice().try_into().ok()?;
-            // SAFETY: N == 4, so `[[f64; N]; K]` is `[[f64; 4]; K]`; a `VerifiedPath` of
-            // Avx2 exists only where the CPU has it.
-            return Some(unsafe {
-                first_attempt_x4::<K>(c, tab, &mut *(z as *mut [[f64; N]; K]).cast())
+                match path.0 {
+                    SimdPath::Avx512 => first_attempt_avx512::<N, K>(counters, pairs, z),
+                    _ => first_attempt_avx2::<N, K>(counters, pairs, z),
+                }
             });
         }
     }
-    let _ = (path, counters, tab, z);
+    let _ = (path, counters, pairs, z);
     None
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq")]
-#[inline]
-fn first_attempt_x8<const K: usize>(
-    counters: &mut [u64; 8],
-    tab: &[f64; 257],
-    z: &mut [[f64; 8]; K],
-) -> [u32; K] {
-    use std::arch::x86_64::*;
-    let k = |x: u64| _mm512_set1_epi64(x as i64);
-    // SAFETY: 8 u64 in.
-    let mut c = unsafe { _mm512_loadu_si512(counters.as_ptr().cast()) };
-    let mut reject = [0; K];
-    for (zk, rk) in z.iter_mut().zip(&mut reject) {
-        c = _mm512_add_epi64(c, k(GAMMA));
-        let mut b = _mm512_xor_si512(c, _mm512_srli_epi64::<30>(c));
-        b = _mm512_mullo_epi64(b, k(MIX1));
-        b = _mm512_xor_si512(b, _mm512_srli_epi64::<27>(b));
-        b = _mm512_mullo_epi64(b, k(MIX2));
-        b = _mm512_xor_si512(b, _mm512_srli_epi64::<31>(b));
-        let i = _mm512_and_si512(b, k(0xff));
-        // SAFETY: i ≤ 255, so i and i + 1 index the 257-entry table (x_{i+1} read from the
-        // table shifted by one).
-        let lo = unsafe { _mm512_i64gather_pd::<8>(i, tab.as_ptr()) };
-        let hi = unsafe { _mm512_i64gather_pd::<8>(i, tab.as_ptr().add(1)) };
-        let u = _mm512_sub_pd(
-            _mm512_castsi512_pd(_mm512_or_si512(_mm512_srli_epi64::<12>(b), k(1024 << 52))),
-            _mm512_set1_pd(3.0),
-        );
-        let x = _mm512_mul_pd(u, lo);
-        // SAFETY: 8 f64 out.
-        unsafe { _mm512_storeu_pd(zk.as_mut_ptr(), x) };
-        *rk = _mm512_cmp_pd_mask::<_CMP_GE_OQ>(_mm512_abs_pd(x), hi) as u32;
-    }
-    // SAFETY: 8 u64 out.
-    unsafe { _mm512_storeu_si512(counters.as_mut_ptr().cast(), c) };
-    reject
-}
-
+/// (x_i, x_{i+1}) of four layers `i` (each < 256) as the vectors (x, x_next), lane order.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
-fn first_attempt_x4<const K: usize>(
-    counters: &mut [u64; 4],
-    tab: &[f64; 257],
-    z: &mut [[f64; 4]; K],
+fn layer_pairs_x4(
+    pairs: &[[f64; 2]; 256],
+    i: std::arch::x86_64::__m256i,
+) -> (std::arch::x86_64::__m256d, std::arch::x86_64::__m256d) {
+    use std::arch::x86_64::*;
+    let (q0, q1) = (_mm256_castsi256_si128(i), _mm256_extracti128_si256::<1>(i));
+    let idx = [
+        _mm_cvtsi128_si64(q0),
+        _mm_extract_epi64::<1>(q0),
+        _mm_cvtsi128_si64(q1),
+        _mm_extract_epi64::<1>(q1),
+    ];
+    // Masked to the table: the caller's indices are below 256 already, so this changes
+    // nothing and keeps every load in bounds.
+    let load = |j: usize| {
+        let p = &pairs[(idx[j] & 0xff) as usize];
+        // SAFETY: `p` is two f64.
+        unsafe { _mm_loadu_pd(p.as_ptr()) }
+    };
+    let a = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(load(0)), load(1));
+    let b = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(load(2)), load(3));
+    // a = (x0, y0, x1, y1), b = (x2, y2, x3, y3); unpack gives (x0, x2, x1, x3).
+    let lo = _mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_unpacklo_pd(a, b));
+    let hi = _mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_unpackhi_pd(a, b));
+    (lo, hi)
+}
+
+/// [`ziggurat_first_k`] on AVX-512, eight lanes a vector (`N` a multiple of 8).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq")]
+#[inline]
+fn first_attempt_avx512<const N: usize, const K: usize>(
+    counters: &mut [u64; N],
+    pairs: &[[f64; 2]; 256],
+    z: &mut [[f64; N]; K],
+) -> [u32; K] {
+    use std::arch::x86_64::*;
+    let k = |x: u64| _mm512_set1_epi64(x as i64);
+    let mut reject = [0; K];
+    for v in 0..N / 8 {
+        // SAFETY: lanes 8v..8v + 8 of N.
+        let mut c = unsafe { _mm512_loadu_si512(counters.as_ptr().add(8 * v).cast()) };
+        for (zk, rk) in z.iter_mut().zip(&mut reject) {
+            c = _mm512_add_epi64(c, k(GAMMA));
+            let mut b = _mm512_xor_si512(c, _mm512_srli_epi64::<30>(c));
+            b = _mm512_mullo_epi64(b, k(MIX1));
+            b = _mm512_xor_si512(b, _mm512_srli_epi64::<27>(b));
+            b = _mm512_mullo_epi64(b, k(MIX2));
+            b = _mm512_xor_si512(b, _mm512_srli_epi64::<31>(b));
+            let i = _mm512_and_si512(b, k(0xff));
+            let (lo4, hi4) = layer_pairs_x4(pairs, _mm512_castsi512_si256(i));
+            let (lo4b, hi4b) = layer_pairs_x4(pairs, _mm512_extracti64x4_epi64::<1>(i));
+            let lo = _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(lo4), lo4b);
+            let hi = _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(hi4), hi4b);
+            let u = _mm512_sub_pd(
+                _mm512_castsi512_pd(_mm512_or_si512(_mm512_srli_epi64::<12>(b), k(1024 << 52))),
+                _mm512_set1_pd(3.0),
+            );
+            let x = _mm512_mul_pd(u, lo);
+            // SAFETY: lanes 8v..8v + 8 of N.
+            unsafe { _mm512_storeu_pd(zk.as_mut_ptr().add(8 * v), x) };
+            *rk |= (_mm512_cmp_pd_mask::<_CMP_GE_OQ>(_mm512_abs_pd(x), hi) as u32) << (8 * v);
+        }
+        // SAFETY: lanes 8v..8v + 8 of N.
+        unsafe { _mm512_storeu_si512(counters.as_mut_ptr().add(8 * v).cast(), c) };
+    }
+    reject
+}
+
+/// [`ziggurat_first_k`] on AVX2, four lanes a vector (`N` a multiple of 4).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn first_attempt_avx2<const N: usize, const K: usize>(
+    counters: &mut [u64; N],
+    pairs: &[[f64; 2]; 256],
+    z: &mut [[f64; N]; K],
 ) -> [u32; K] {
     use std::arch::x86_64::*;
     let k = |x: u64| _mm256_set1_epi64x(x as i64);
@@ -359,33 +402,31 @@ fn first_attempt_x4<const K: usize>(
         let lh = _mm256_mul_epu32(a, m_hi);
         _mm256_add_epi64(ll, _mm256_slli_epi64::<32>(_mm256_add_epi64(hl, lh)))
     };
-    // SAFETY: 4 u64 in.
-    let mut c = unsafe { _mm256_loadu_si256(counters.as_ptr().cast()) };
     let mut reject = [0; K];
-    for (zk, rk) in z.iter_mut().zip(&mut reject) {
-        c = _mm256_add_epi64(c, k(GAMMA));
-        let mut b = _mm256_xor_si256(c, _mm256_srli_epi64::<30>(c));
-        b = mul(b, MIX1);
-        b = _mm256_xor_si256(b, _mm256_srli_epi64::<27>(b));
-        b = mul(b, MIX2);
-        b = _mm256_xor_si256(b, _mm256_srli_epi64::<31>(b));
-        let i = _mm256_and_si256(b, k(0xff));
-        // SAFETY: i ≤ 255, so i and i + 1 index the 257-entry table (x_{i+1} read from the
-        // table shifted by one).
-        let lo = unsafe { _mm256_i64gather_pd::<8>(tab.as_ptr(), i) };
-        let hi = unsafe { _mm256_i64gather_pd::<8>(tab.as_ptr().add(1), i) };
-        let u = _mm256_sub_pd(
-            _mm256_castsi256_pd(_mm256_or_si256(_mm256_srli_epi64::<12>(b), k(1024 << 52))),
-            _mm256_set1_pd(3.0),
-        );
-        let x = _mm256_mul_pd(u, lo);
-        // SAFETY: 4 f64 out.
-        unsafe { _mm256_storeu_pd(zk.as_mut_ptr(), x) };
-        let abs = _mm256_andnot_pd(_mm256_set1_pd(-0.0), x);
-        *rk = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(abs, hi)) as u32;
+    for v in 0..N / 4 {
+        // SAFETY: lanes 4v..4v + 4 of N.
+        let mut c = unsafe { _mm256_loadu_si256(counters.as_ptr().add(4 * v).cast()) };
+        for (zk, rk) in z.iter_mut().zip(&mut reject) {
+            c = _mm256_add_epi64(c, k(GAMMA));
+            let mut b = _mm256_xor_si256(c, _mm256_srli_epi64::<30>(c));
+            b = mul(b, MIX1);
+            b = _mm256_xor_si256(b, _mm256_srli_epi64::<27>(b));
+            b = mul(b, MIX2);
+            b = _mm256_xor_si256(b, _mm256_srli_epi64::<31>(b));
+            let (lo, hi) = layer_pairs_x4(pairs, _mm256_and_si256(b, k(0xff)));
+            let u = _mm256_sub_pd(
+                _mm256_castsi256_pd(_mm256_or_si256(_mm256_srli_epi64::<12>(b), k(1024 << 52))),
+                _mm256_set1_pd(3.0),
+            );
+            let x = _mm256_mul_pd(u, lo);
+            // SAFETY: lanes 4v..4v + 4 of N.
+            unsafe { _mm256_storeu_pd(zk.as_mut_ptr().add(4 * v), x) };
+            let abs = _mm256_andnot_pd(_mm256_set1_pd(-0.0), x);
+            *rk |= (_mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(abs, hi)) as u32) << (4 * v);
+        }
+        // SAFETY: lanes 4v..4v + 4 of N.
+        unsafe { _mm256_storeu_si256(counters.as_mut_ptr().add(4 * v).cast(), c) };
     }
-    // SAFETY: 4 u64 out.
-    unsafe { _mm256_storeu_si256(counters.as_mut_ptr().cast(), c) };
     reject
 }
 
@@ -398,7 +439,7 @@ fn run_avx512<K: Kernel>(k: K) -> K::Output {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn run_avx2<K: Kernel>(k: K) -> K::Output {
-    k.run::<4>()
+    k.run::<8>()
 }
 
 #[cfg(test)]
