@@ -5,7 +5,7 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use inscoast::RunBatch;
-use inscoast::simd::{Kernel, LaneArray, Lanes, SimdPath, dispatch};
+use inscoast::simd::{Kernel, LaneCount, SimdPath, SupportedLanes, dispatch};
 use inscoast::{ModelConfig, Parameters, Run, SourceSet};
 use std::hint::black_box;
 use std::sync::Arc;
@@ -21,7 +21,7 @@ impl Kernel for Steps<'_> {
     #[inline(always)]
     fn run<const N: usize>(self) -> f64
     where
-        Lanes<N>: LaneArray<N>,
+        LaneCount<N>: SupportedLanes<N>,
     {
         let mut b = RunBatch::<N>::new(self.cfg.clone(), std::array::from_fn(|i| i as u64));
         b.step_n(self.samples);

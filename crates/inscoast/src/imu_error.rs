@@ -10,7 +10,7 @@ use crate::config::{ModelConfig, SensorNoise};
 use crate::earth::LaneF64;
 use crate::mechanization::ImuSample;
 use crate::rng::{LaneStreams, Normals3, Streams};
-use crate::simd::{LaneArray, Lanes};
+use crate::simd::{LaneCount, Lanes, SupportedLanes};
 use crate::source::Source;
 use nalgebra::{Matrix3, SimdValue, Vector3};
 use serde::{Deserialize, Serialize};
@@ -302,7 +302,7 @@ impl<L: LaneF64> TriadLanes<L> {
 #[derive(Clone, Copy)]
 pub struct ImuLanes<const N: usize>
 where
-    Lanes<N>: LaneArray<N>,
+    LaneCount<N>: SupportedLanes<N>,
 {
     gyro: TriadLanes<Lanes<N>>,
     accel: TriadLanes<Lanes<N>>,
@@ -312,7 +312,7 @@ where
 
 impl<const N: usize> ImuLanes<N>
 where
-    Lanes<N>: LaneArray<N>,
+    LaneCount<N>: SupportedLanes<N>,
 {
     /// The lanes of `runs`, all of one configuration (so the per-source switches agree).
     pub fn new(runs: &[ImuErrors; N]) -> Self {

@@ -28,7 +28,7 @@
 //! With no tilt the seam is one never-taken branch per call and the draws are the plain
 //! streams' bits.
 
-use crate::simd::{LaneArray, Lanes, VerifiedPath};
+use crate::simd::{LaneArray, LaneCount, Lanes, SupportedLanes, VerifiedPath};
 use crate::source::{N_SOURCES, Source};
 use nalgebra::Vector3;
 use rand::{Rng, RngCore};
@@ -348,7 +348,7 @@ impl Normals3<f64> for Streams {
 
 impl<const N: usize> Normals3<Lanes<N>> for LaneStreams<N>
 where
-    Lanes<N>: LaneArray<N>,
+    LaneCount<N>: SupportedLanes<N>,
 {
     #[inline(always)]
     fn normals3(&mut self, source: Source) -> Vector3<Lanes<N>> {
@@ -573,7 +573,7 @@ mod tests {
             type Output = ();
             fn run<const N: usize>(self)
             where
-                Lanes<N>: LaneArray<N>,
+                LaneCount<N>: SupportedLanes<N>,
             {
                 check::<N>(50_000);
                 check::<4>(50_000);

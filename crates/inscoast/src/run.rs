@@ -8,7 +8,7 @@ use crate::imu_error::{ImuErrors, ImuLanes};
 use crate::init_error::{initial_ins_state, offset_position};
 use crate::mechanization::{ImuSample, NavLanes, NavState, ins_step, ins_step_lanes};
 use crate::rng::{LaneStreams, Streams, Tilt};
-use crate::simd::{LaneArray, Lanes};
+use crate::simd::{LaneArray, LaneCount, Lanes, SupportedLanes};
 use crate::truth::Truth;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -224,7 +224,7 @@ impl Run {
 #[derive(Clone)]
 pub struct RunBatch<const N: usize>
 where
-    Lanes<N>: LaneArray<N>,
+    LaneCount<N>: SupportedLanes<N>,
 {
     cfg: Arc<ModelConfig>,
     truth: Truth,
@@ -236,7 +236,7 @@ where
 
 impl<const N: usize> RunBatch<N>
 where
-    Lanes<N>: LaneArray<N>,
+    LaneCount<N>: SupportedLanes<N>,
 {
     /// The runs `run_indices` of the campaign keyed by `cfg.seed`.
     pub fn new(cfg: Arc<ModelConfig>, run_indices: [u64; N]) -> Self {
@@ -359,6 +359,7 @@ mod tests {
     use super::*;
     use model_description::Parameters;
 
+    /// Lane i of a batch of 4, 8 or 16 is run i alone, in either half of a 16-lane batch.
     #[test]
     fn batch_lanes_equal_single_runs_bit_for_bit() {
         for traj in [0, 1] {
@@ -375,10 +376,14 @@ mod tests {
             batch.step_n(500);
             let mut batch4 = RunBatch::<4>::new(cfg.clone(), [3, 9, 4, 100]);
             batch4.step_n(500);
+            let idx16 = [3, 9, 4, 100, 7, 0, 55, 12, 31, 2, 64, 8, 19, 77, 5, 1];
+            let mut batch16 = RunBatch::<16>::new(cfg.clone(), idx16);
+            batch16.step_n(500);
             for (lane, &i) in idx.iter().enumerate() {
                 if lane < 4 {
                     assert_eq!(batch4.errors(lane), batch.errors(lane));
                 }
+                assert_eq!(batch16.errors(lane), batch.errors(lane));
                 let mut run = Run::new(cfg.clone(), i);
                 run.step_n(500);
                 assert_eq!(
@@ -386,6 +391,11 @@ mod tests {
                     run.errors(),
                     "trajectory {traj} lane {lane}"
                 );
+            }
+            for (lane, &i) in idx16.iter().enumerate().skip(8) {
+                let mut run = Run::new(cfg.clone(), i);
+                run.step_n(500);
+                assert_eq!(batch16.errors(lane), run.errors(), "16 lanes, lane {lane}");
             }
         }
     }

@@ -8,13 +8,13 @@
 //!
 //! | path | lanes | compiled for |
 //! |---|---|---|
-//! | `avx512` | 8 | AVX-512F/DQ/VL |
+//! | `avx512` | 16 (two registers, [`F64x16`]) | AVX-512F/DQ/VL |
 //! | `avx2` | 8 (two registers) | AVX2 |
 //! | `sse2` | 4 (two pairs) | the baseline |
 //!
-//! AVX2 takes two registers of four lanes per value: the mechanization's step is a long chain
+//! AVX2 and AVX-512 take two registers per value: the mechanization's step is a long chain
 //! of dependent operations, and two independent halves side by side keep the ports busy
-//! (with 16 vector registers, the spills this costs are cheaper than the idle cycles).
+//! (the spills this costs are cheaper than the idle cycles).
 //!
 //! **Same bits on every path.** A lane only ever sees IEEE-754 add, subtract, multiply,
 //! divide, square root, compare and select, in the same order as the scalar code (they are
@@ -26,9 +26,9 @@
 //! loads, one multiply and a compare), uses only integer operations and those exact float
 //! operations, on AVX2 and AVX-512 for the batch's lane count; elsewhere the generic lane
 //! loop runs. A batch learns its path from the [`dispatch`] it is built in
-//! ([`VerifiedPath::current`]). Run i therefore
-//! yields the same bits alone, in four lanes or in eight, and a campaign's statistics — taken
-//! in run order — are the same on every path (a test compares them).
+//! ([`VerifiedPath::current`]). Run i therefore yields the same bits alone or in a batch of
+//! four, eight or sixteen lanes, and a campaign's statistics — taken in run order — are the
+//! same on every path (a test compares them).
 //!
 //! `INSCOAST_SIMD=sse2|avx2|avx512` forces a path (read once per process); asking for one
 //! the CPU lacks is an error, not a silent fallback.
@@ -39,8 +39,33 @@ use simba::simd::AutoSimd;
 use std::cell::Cell;
 use std::sync::OnceLock;
 
+mod pair;
+
+pub use pair::{Boolx16, F64x16};
+
+/// The lane count `N` of a batch, as a type (see [`SupportedLanes`]).
+pub struct LaneCount<const N: usize>;
+
+/// The lane counts batches come in (4, 8 and 16), each with its vector type.
+pub trait SupportedLanes<const N: usize> {
+    /// The lanes of a batch of `N` runs.
+    type Vector: LaneArray<N>;
+}
+
+impl SupportedLanes<4> for LaneCount<4> {
+    type Vector = AutoSimd<[f64; 4]>;
+}
+
+impl SupportedLanes<8> for LaneCount<8> {
+    type Vector = AutoSimd<[f64; 8]>;
+}
+
+impl SupportedLanes<16> for LaneCount<16> {
+    type Vector = F64x16;
+}
+
 /// The lane type of a batch of `N` runs: an array the compiler keeps in vector registers.
-pub type Lanes<const N: usize> = AutoSimd<[f64; N]>;
+pub type Lanes<const N: usize> = <LaneCount<N> as SupportedLanes<N>>::Vector;
 
 /// A lane type that converts to and from an array of its lanes.
 pub trait LaneArray<const N: usize>: LaneF64 {
@@ -64,6 +89,17 @@ where
     }
 }
 
+impl LaneArray<16> for F64x16 {
+    #[inline(always)]
+    fn from_array(a: [f64; 16]) -> Self {
+        F64x16::from_array(a)
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f64; 16] {
+        F64x16::to_array(self)
+    }
+}
+
 /// An instruction-set path for batched runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum SimdPath {
@@ -71,7 +107,7 @@ pub enum SimdPath {
     Sse2,
     /// AVX2, 8 lanes (two registers).
     Avx2,
-    /// AVX-512F/DQ/VL, 8 lanes.
+    /// AVX-512F/DQ/VL, 16 lanes (two registers).
     Avx512,
 }
 
@@ -96,7 +132,8 @@ impl SimdPath {
     /// Runs per batch on this path.
     pub fn lanes(self) -> usize {
         match self {
-            SimdPath::Avx512 | SimdPath::Avx2 => 8,
+            SimdPath::Avx512 => 16,
+            SimdPath::Avx2 => 8,
             SimdPath::Sse2 => 4,
         }
     }
@@ -174,7 +211,7 @@ pub trait Kernel {
     /// that it is compiled into the path's target-feature function.
     fn run<const N: usize>(self) -> Self::Output
     where
-        Lanes<N>: LaneArray<N>;
+        LaneCount<N>: SupportedLanes<N>;
 }
 
 /// A path this CPU is known to have: made only by [`dispatch`] (after
@@ -433,7 +470,7 @@ fn first_attempt_avx2<const N: usize, const K: usize>(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
 fn run_avx512<K: Kernel>(k: K) -> K::Output {
-    k.run::<8>()
+    k.run::<16>()
 }
 
 #[cfg(target_arch = "x86_64")]

@@ -9,7 +9,7 @@ use simba::simd::{SimdBool, SimdPartialOrd, SimdValue};
 /// chunk's crossings, kept across windows of output times.
 pub(super) struct ChunkState<const N: usize>
 where
-    Lanes<N>: LaneArray<N>,
+    LaneCount<N>: SupportedLanes<N>,
 {
     pub(super) groups: Vec<(RunBatch<N>, PositionError, Vec<RunTracker>)>,
     /// IMU samples every run of the chunk has done.
@@ -87,7 +87,7 @@ impl Kernel for AdvanceKernel<'_, '_> {
     #[inline(always)]
     fn run<const N: usize>(self) -> ChunkWindow
     where
-        Lanes<N>: LaneArray<N>,
+        LaneCount<N>: SupportedLanes<N>,
     {
         if self.slot.is_none() {
             *self.slot = Some(Box::new(AnyChunk::wrap(
@@ -115,41 +115,47 @@ impl Kernel for AdvanceKernel<'_, '_> {
 pub(super) enum AnyChunk {
     Four(ChunkState<4>),
     Eight(ChunkState<8>),
+    Sixteen(ChunkState<16>),
 }
 
 impl AnyChunk {
     pub(super) fn wrap<const N: usize>(st: ChunkState<N>) -> Self
     where
-        Lanes<N>: LaneArray<N>,
+        LaneCount<N>: SupportedLanes<N>,
     {
         let b: Box<dyn Any> = Box::new(st);
         match b.downcast::<ChunkState<4>>() {
             Ok(s) => AnyChunk::Four(*s),
             Err(b) => match b.downcast::<ChunkState<8>>() {
                 Ok(s) => AnyChunk::Eight(*s),
-                Err(_) => unreachable!("the SIMD paths use 4 or 8 lanes"),
+                Err(b) => match b.downcast::<ChunkState<16>>() {
+                    Ok(s) => AnyChunk::Sixteen(*s),
+                    Err(_) => unreachable!("the SIMD paths use 4, 8 or 16 lanes"),
+                },
             },
         }
     }
 
     pub(super) fn state_mut<const N: usize>(&mut self) -> Option<&mut ChunkState<N>>
     where
-        Lanes<N>: LaneArray<N>,
+        LaneCount<N>: SupportedLanes<N>,
     {
         let any: &mut dyn Any = match self {
             AnyChunk::Four(s) => s,
             AnyChunk::Eight(s) => s,
+            AnyChunk::Sixteen(s) => s,
         };
         any.downcast_mut::<ChunkState<N>>()
     }
 
     pub(super) fn into_state<const N: usize>(self) -> Option<ChunkState<N>>
     where
-        Lanes<N>: LaneArray<N>,
+        LaneCount<N>: SupportedLanes<N>,
     {
         let any: Box<dyn Any> = match self {
             AnyChunk::Four(s) => Box::new(s),
             AnyChunk::Eight(s) => Box::new(s),
+            AnyChunk::Sixteen(s) => Box::new(s),
         };
         any.downcast::<ChunkState<N>>().ok().map(|b| *b)
     }
@@ -163,7 +169,7 @@ impl Engine<'_> {
 
     pub(super) fn chunk_state<const N: usize>(&self, chunk: u64) -> ChunkState<N>
     where
-        Lanes<N>: LaneArray<N>,
+        LaneCount<N>: SupportedLanes<N>,
     {
         let runs = self.chunk_runs(chunk);
         let n_h = self.spec.horizontal_limits_m.len();
@@ -213,7 +219,7 @@ impl Engine<'_> {
         window: std::ops::Range<usize>,
     ) -> ChunkWindow
     where
-        Lanes<N>: LaneArray<N>,
+        LaneCount<N>: SupportedLanes<N>,
     {
         let w = window.len();
         let runs = self.chunk_runs(chunk);
@@ -307,7 +313,7 @@ impl Engine<'_> {
         progress: &(dyn Fn(u64) + Sync),
     ) -> (Vec<Crossing>, Recorded)
     where
-        Lanes<N>: LaneArray<N>,
+        LaneCount<N>: SupportedLanes<N>,
     {
         let mut rec = Recorded::default();
         for (_, _, trackers) in st.groups {
@@ -444,7 +450,7 @@ fn next_l2_lanes<const N: usize>(
     axis: impl Fn(&RunTracker) -> &Limits,
 ) -> Lanes<N>
 where
-    Lanes<N>: LaneArray<N>,
+    LaneCount<N>: SupportedLanes<N>,
 {
     Lanes::<N>::from_array(std::array::from_fn(|i| {
         trackers.get(i).map_or(f64::INFINITY, |t| axis(t).next_l2)

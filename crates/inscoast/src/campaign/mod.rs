@@ -29,7 +29,7 @@ use crate::config::{ModelConfig, Trajectory};
 use crate::earth::{meridian_radius_m, transverse_radius_m};
 use crate::mechanization::NavState;
 use crate::run::RunBatch;
-use crate::simd::{Kernel, LaneArray, Lanes, SimdPath, dispatch};
+use crate::simd::{Kernel, LaneArray, LaneCount, Lanes, SimdPath, SupportedLanes, dispatch};
 use crate::source::{Source, SourceSet};
 use crate::stats::{JarqueBera, Moments, MomentsK, N_BINS, jarque_bera_moments};
 use model_description::ValueError;
