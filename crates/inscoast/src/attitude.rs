@@ -61,13 +61,24 @@ pub fn exp_rotation_lanes<T: LaneF64>(phi_rad: &Vector3<T>) -> UnitQuaternion<T>
     ))
 }
 
+/// a × b, in exactly nalgebra's `Vector3::cross` order; written out so that it inlines into
+/// the SIMD paths (with 16 lanes nalgebra's generic version was left out of line).
+#[inline(always)]
+pub fn cross<T: LaneF64>(a: &Vector3<T>, b: &Vector3<T>) -> Vector3<T> {
+    Vector3::new(
+        a.y * b.z - a.z * b.y,
+        a.z * b.x - a.x * b.z,
+        a.x * b.y - a.y * b.x,
+    )
+}
+
 /// `q` applied to `v` (q v q*), in exactly nalgebra's `UnitQuaternion * Vector3` order
 /// (t = 2 q⃗×v, v + w t + q⃗×t); written out so that it inlines into the SIMD paths.
 #[inline(always)]
 pub fn rotate<T: LaneF64>(q: &UnitQuaternion<T>, v: &Vector3<T>) -> Vector3<T> {
     let (w, u) = (q.w, Vector3::new(q.i, q.j, q.k));
-    let t = u.cross(v) * T::splat(2.0);
-    let cross = u.cross(&t);
+    let t = cross(&u, v) * T::splat(2.0);
+    let cross = cross(&u, &t);
     t * w + cross + v
 }
 

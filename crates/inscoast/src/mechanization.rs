@@ -8,7 +8,7 @@
 //! - position (latitude, longitude, height): corrected trapezoid on the velocity, with the radii,
 //!   gravity and rates evaluated once per step at the predicted mid-point.
 
-use crate::attitude::{compose, exp_rotation_lanes, renormalize, rotate, rotate_inverse};
+use crate::attitude::{compose, cross, exp_rotation_lanes, renormalize, rotate, rotate_inverse};
 use crate::config::ModelConfig;
 use crate::earth::{A_M, E2, LaneF64, Local, Terms};
 use nalgebra::SimdBool;
@@ -98,13 +98,14 @@ impl NavState {
 /// step has.
 #[inline(always)]
 fn small_sin_cos<T: LaneF64>(d: T) -> (T, T) {
-    let series = |d: T| {
+    #[inline(always)]
+    fn series<T: LaneF64>(d: T) -> (T, T) {
         let d2 = d * d;
         (
             d * (T::splat(1.0) - d2 * T::splat(1.0 / 6.0)),
             T::splat(1.0) - T::splat(0.5) * d2 * (T::splat(1.0) - d2 * T::splat(1.0 / 12.0)),
         )
-    };
+    }
     if d.simd_abs().simd_lt(T::splat(1e-4)).all() {
         return series(d);
     }
@@ -331,7 +332,7 @@ fn step_with<T: LaneF64>(
     // then the full velocity step with the mean specific force and mid-point rates.
     let f0 = resolve(&st.q_nb, f_b);
     let w_en0 = transport(&v0);
-    let a0 = f0 + g - (coriolis + w_en0).cross(&v0);
+    let a0 = f0 + g - cross(&(coriolis + w_en0), &v0);
     let v_mid = v0 + a0 * c(0.5 * dt_s);
     let w_en_mid = transport(&v_mid);
     let w_in = w_ie + w_en_mid;
@@ -343,15 +344,15 @@ fn step_with<T: LaneF64>(
     // (1/dt)∫ C(t) f dt = C₀ (f + θ×f/2 + θ×(θ×f)/6), exact to O(θ³) for constant rates
     // (the rotation-compensation term of sculling algorithms).
     let theta = (w_b - rotate_inverse(&st.q_nb, &w_in)) * c(dt_s);
-    let tf = theta.cross(f_b);
-    let f_body_mean = f_b + tf * c(0.5) + theta.cross(&tf) * c(1.0 / 6.0);
+    let tf = cross(&theta, f_b);
+    let f_body_mean = f_b + tf * c(0.5) + cross(&theta, &tf) * c(1.0 / 6.0);
     let f_mean = resolve(&st.q_nb, &f_body_mean);
-    let v1_pred = v0 + (f_mean + g - (coriolis + w_en_mid).cross(&v_mid)) * c(dt_s);
+    let v1_pred = v0 + (f_mean + g - cross(&(coriolis + w_en_mid), &v_mid)) * c(dt_s);
     // The Euler half step overshoots a turning velocity by (ω dt)²/8 and the chord mean
     // ½(v₀ + v₁) falls short by as much: their mean is right to O(dt⁴), which keeps the
     // Coriolis and transport terms from feeding the unstable vertical channel.
     let v_c = (v_mid + (v0 + v1_pred) * c(0.5)) * c(0.5);
-    let v1 = v0 + (f_mean + g - (coriolis + transport(&v_c)).cross(&v_c)) * c(dt_s);
+    let v1 = v0 + (f_mean + g - cross(&(coriolis + transport(&v_c)), &v_c)) * c(dt_s);
 
     // Position: trapezoid plus its end-point correction −dt²(a₁ − a₀)/12, with
     // a₁ − a₀ ≈ 2(ā − a₀): fourth-order for a velocity that turns at a constant rate.
