@@ -151,6 +151,8 @@ mod tests {
             let a = UnitQuaternion::from_euler_angles(3.0 * next(), 1.5 * next(), 3.0 * next());
             let b = UnitQuaternion::from_euler_angles(3.0 * next(), 1.5 * next(), 3.0 * next());
             let v = Vector3::new(next(), 10.0 * next(), -9.8 + next());
+            let w = Vector3::new(next(), next(), 10.0 * next());
+            assert_eq!(cross(&v, &w), v.cross(&w));
             assert_eq!(rotate(&a, &v), a * v);
             assert_eq!(rotate(&a, &v), a.transform_vector(&v));
             assert_eq!(rotate_inverse(&a, &v), a.inverse_transform_vector(&v));
