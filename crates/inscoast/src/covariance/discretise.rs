@@ -1,6 +1,5 @@
 //! Exact discretisation of the linear error model ẋ = F x + w, E[w wᵀ] = Q_c δ(t − s), over
-//! one step h: Φ = e^(F h) and Q_d = ∫₀ʰ e^(F s) Q_c e^(Fᵀ s) ds, and the covariance step
-//! P ← Φ P Φᵀ + Q_d that uses them.
+//! one step h: Φ = e^(F h) and Q_d = ∫₀ʰ e^(F s) Q_c e^(Fᵀ s) ds.
 //!
 //! This is what Van Loan's block exponential [[−F, Q_c], [0, Fᵀ]] h delivers, computed here
 //! without the 2n × 2n matrix and without e^(−F h) (which grows as e^(h/τ) for a Gauss–Markov
@@ -19,8 +18,11 @@
 //! bit, the series of D⁻¹ F D with its entries rescaled: the rounding argument for the
 //! halved step (no term larger than the sum) holds for the balanced matrix, and only its
 //! norm decides the halving. The error model's large entries (f × ε into δv, δv into δr,
-//! C_b^n into both) form chains, not loops, and balance away: a 1 s interval needs no
-//! halving at all, where ‖F h‖₁ ≈ 10 would ask for five.
+//! C_b^n into both) form chains, not loops, and balance away: its navigation block balances
+//! to about 10⁻³ s⁻¹, where ‖F h‖₁ ≈ 10 for a 1 s interval. What balancing cannot move is
+//! the diagonal, and a short sensor time constant puts up to 1/τ there (2.5 s⁻¹ for the
+//! study's accelerometer): the block path (`blocks`) takes those states out of the matrix
+//! series, so that a 1 s interval of the error model needs no halving at all.
 //!
 //! Two more things keep the work down without changing what is computed:
 //! - products with F and Φ skip their zero entries (most of a 15-state F), column by
@@ -124,7 +126,7 @@ fn balanced_one_norm(f: &DMatrix<f64>, enough: f64) -> f64 {
 /// A square matrix's nonzero entries column by column (compressed sparse columns), for
 /// products that skip its zeros.
 #[derive(Debug, Clone, Default)]
-pub(crate) struct SparseColumns {
+struct SparseColumns {
     start: Vec<usize>,
     /// (row, value) of the nonzero entries, column after column.
     entries: Vec<(usize, f64)>,
@@ -132,14 +134,14 @@ pub(crate) struct SparseColumns {
 
 impl SparseColumns {
     /// The columns of `a`, or with `transpose` those of aᵀ (the rows of `a`).
-    pub(crate) fn new(a: &DMatrix<f64>, transpose: bool) -> Self {
+    fn new(a: &DMatrix<f64>, transpose: bool) -> Self {
         let mut s = Self::default();
         s.set(a, transpose);
         s
     }
 
     /// Refills `self` from `a` (as [`SparseColumns::new`]), reusing its storage.
-    pub(crate) fn set(&mut self, a: &DMatrix<f64>, transpose: bool) {
+    fn set(&mut self, a: &DMatrix<f64>, transpose: bool) {
         let n = a.nrows();
         let v = a.as_slice();
         self.start.clear();
@@ -205,7 +207,7 @@ fn plus_transpose(a: &[f64], out: &mut [f64], n: usize) {
 
 /// P ← Φ P Φᵀ + Q for a symmetric P, Φ given by the columns of Φᵀ (`phi_t`); the result
 /// symmetrised. `work` is scratch space.
-pub(crate) fn congruence_add(
+fn congruence_add(
     p: &mut DMatrix<f64>,
     phi_t: &SparseColumns,
     q: &DMatrix<f64>,
@@ -229,7 +231,7 @@ pub(crate) fn congruence_add(
 }
 
 /// Φ², Φ given with the columns of its transpose (`phi_t`).
-pub(crate) fn square(phi: &DMatrix<f64>, phi_t: &SparseColumns) -> DMatrix<f64> {
+fn square(phi: &DMatrix<f64>, phi_t: &SparseColumns) -> DMatrix<f64> {
     let n = phi.nrows();
     // (Φ²)ᵀ = Φᵀ Φᵀ.
     let mut sq_t = DMatrix::<f64>::zeros(n, n);

@@ -16,7 +16,9 @@
 //! stiff d) once per (d, h) and kept per thread. They are all positive, so the sums they
 //! weight are products of the model's entries as in the plain series, summed until a term
 //! changes no entry by more than 1e-18 of itself: the same exactness at a fraction of the
-//! work.
+//! work. A is the error model's nine navigation states, held in fixed-size matrices; any
+//! other shape, an A that would need halving, or a series not settled within [`K_MAX`]
+//! powers goes the general way.
 
 use std::cell::RefCell;
 use std::rc::Rc;
