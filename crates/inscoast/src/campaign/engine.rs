@@ -224,8 +224,10 @@ impl Engine<'_> {
         let w = window.len();
         let runs = self.chunk_runs(chunk);
         // The five components of a run at a time are pushed together (field by field, in
-        // vector lanes), then handed on as `Moments`.
-        let mut moments = vec![MomentsK::<N_COMPONENTS>::default(); w];
+        // vector lanes, padded to eight so that the fields fill whole vectors), then the five
+        // are handed on as `Moments`.
+        const PADDED: usize = 8;
+        let mut moments = vec![MomentsK::<PADDED>::default(); w];
         let mut out = ChunkWindow {
             moments: Vec::new(),
             bins: vec![0; (runs.end - runs.start) as usize * w * 2],
@@ -284,7 +286,7 @@ impl Engine<'_> {
                     let e = lane.e;
                     let h = e[0].hypot(e[1]);
                     let v = e[2].abs();
-                    let mut x = [0.0; N_COMPONENTS];
+                    let mut x = [0.0; PADDED];
                     x[Component::North as usize] = e[0];
                     x[Component::East as usize] = e[1];
                     x[Component::Down as usize] = e[2];
@@ -302,7 +304,13 @@ impl Engine<'_> {
             }
             st.samples = k;
         }
-        out.moments = moments.iter().map(MomentsK::to_moments).collect();
+        out.moments = moments
+            .iter()
+            .map(|m| {
+                let all = m.to_moments();
+                std::array::from_fn(|k| all[k])
+            })
+            .collect();
         out
     }
 
