@@ -92,34 +92,31 @@ impl RngCore for SplitMix64 {
 /// The ziggurat's layer edges x_i (i = 0..=256), read out of `rand_distr` itself so that the
 /// fast path can never drift from it: a draw whose first u64 selects layer i with uniform
 /// u = 2⁻¹⁰ returns exactly u·x_i (a power-of-two scaling), accepted at once for i < 255 and
-/// after one wedge test with the largest uniform for i = 255.
-fn ziggurat_x() -> &'static [f64; 257] {
-    static X: OnceLock<[f64; 257]> = OnceLock::new();
-    X.get_or_init(|| {
-        /// Returns the queued words, then the largest u64.
-        struct Scripted(Vec<u64>);
-        impl RngCore for Scripted {
-            fn next_u32(&mut self) -> u32 {
-                self.next_u64() as u32
-            }
-            fn next_u64(&mut self) -> u64 {
-                self.0.pop().unwrap_or(u64::MAX)
-            }
-            fn fill_bytes(&mut self, dest: &mut [u8]) {
-                rand::rand_core::impls::fill_bytes_via_next(self, dest);
-            }
+/// after one wedge test with the largest uniform for i = 255. Built once, by [`zig_tables`].
+fn ziggurat_x() -> [f64; 257] {
+    /// Returns the queued words, then the largest u64.
+    struct Scripted(Vec<u64>);
+    impl RngCore for Scripted {
+        fn next_u32(&mut self) -> u32 {
+            self.next_u64() as u32
         }
-        // Mantissa m with 2·(1 + m/2⁵²) − 3 = 2⁻¹⁰.
-        let m: u64 = (1 << 51) + (1 << 41);
-        let mut x = [0.0; 257];
-        for (i, xi) in x.iter_mut().enumerate().take(256) {
-            let z: f64 = Scripted(vec![(m << 12) | i as u64]).sample(StandardNormal);
-            *xi = z * 1024.0;
+        fn next_u64(&mut self) -> u64 {
+            self.0.pop().unwrap_or(u64::MAX)
         }
-        // The top layer's upper edge is the mode.
-        x[256] = 0.0;
-        x
-    })
+        fn fill_bytes(&mut self, dest: &mut [u8]) {
+            rand::rand_core::impls::fill_bytes_via_next(self, dest);
+        }
+    }
+    // Mantissa m with 2·(1 + m/2⁵²) − 3 = 2⁻¹⁰.
+    let m: u64 = (1 << 51) + (1 << 41);
+    let mut x = [0.0; 257];
+    for (i, xi) in x.iter_mut().enumerate().take(256) {
+        let z: f64 = Scripted(vec![(m << 12) | i as u64]).sample(StandardNormal);
+        *xi = z * 1024.0;
+    }
+    // The top layer's upper edge is the mode.
+    x[256] = 0.0;
+    x
 }
 
 /// The ziggurat's layer edges, as the scalar loop reads them (`x`) and as the vector kernels
@@ -133,7 +130,7 @@ struct ZigTables {
 fn zig_tables() -> &'static ZigTables {
     static T: OnceLock<ZigTables> = OnceLock::new();
     T.get_or_init(|| {
-        let x = *ziggurat_x();
+        let x = ziggurat_x();
         ZigTables {
             x,
             pairs: std::array::from_fn(|i| [x[i], x[i + 1]]),
@@ -503,7 +500,7 @@ mod tests {
 
     #[test]
     fn table_is_the_ziggurat() {
-        let x = ziggurat_x();
+        let x = &zig_tables().x;
         // Doornik's 256-layer table: x₁ = R = 3.654152885361009, x₂₅₆ = 0, decreasing.
         assert_eq!(x[1], 3.654_152_885_361_009);
         assert!(x.windows(2).all(|w| w[0] > w[1]));
