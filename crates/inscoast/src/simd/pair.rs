@@ -134,72 +134,48 @@ impl FromPrimitive for F64x16 {
     }
 }
 
-impl SimdValue for F64x16 {
-    const LANES: usize = 16;
-    type Element = f64;
-    type SimdBool = Boolx16;
+/// [`SimdValue`] of a pair type `$t` of two 8-lane `$half`s with elements `$e`.
+macro_rules! pair_simd_value {
+    ($($t:ident, $half:ident, $e:ty;)*) => {$(
+        impl SimdValue for $t {
+            const LANES: usize = 16;
+            type Element = $e;
+            type SimdBool = Boolx16;
 
-    #[inline(always)]
-    fn splat(v: f64) -> Self {
-        F64x16([AutoF64x8::splat(v); 2])
-    }
-    #[inline(always)]
-    fn extract(&self, i: usize) -> f64 {
-        self.0[i / 8].extract(i % 8)
-    }
-    #[inline(always)]
-    unsafe fn extract_unchecked(&self, i: usize) -> f64 {
-        self.extract(i)
-    }
-    #[inline(always)]
-    fn replace(&mut self, i: usize, v: f64) {
-        self.0[i / 8].replace(i % 8, v)
-    }
-    #[inline(always)]
-    unsafe fn replace_unchecked(&mut self, i: usize, v: f64) {
-        self.replace(i, v)
-    }
-    #[inline(always)]
-    fn select(self, cond: Boolx16, other: Self) -> Self {
-        F64x16([
-            self.0[0].select(cond.0[0], other.0[0]),
-            self.0[1].select(cond.0[1], other.0[1]),
-        ])
-    }
+            #[inline(always)]
+            fn splat(v: $e) -> Self {
+                $t([$half::splat(v); 2])
+            }
+            #[inline(always)]
+            fn extract(&self, i: usize) -> $e {
+                self.0[i / 8].extract(i % 8)
+            }
+            #[inline(always)]
+            unsafe fn extract_unchecked(&self, i: usize) -> $e {
+                self.extract(i)
+            }
+            #[inline(always)]
+            fn replace(&mut self, i: usize, v: $e) {
+                self.0[i / 8].replace(i % 8, v)
+            }
+            #[inline(always)]
+            unsafe fn replace_unchecked(&mut self, i: usize, v: $e) {
+                self.replace(i, v)
+            }
+            #[inline(always)]
+            fn select(self, cond: Boolx16, other: Self) -> Self {
+                $t([
+                    self.0[0].select(cond.0[0], other.0[0]),
+                    self.0[1].select(cond.0[1], other.0[1]),
+                ])
+            }
+        }
+    )*};
 }
 
-impl SimdValue for Boolx16 {
-    const LANES: usize = 16;
-    type Element = bool;
-    type SimdBool = Boolx16;
-
-    #[inline(always)]
-    fn splat(v: bool) -> Self {
-        Boolx16([AutoBoolx8::splat(v); 2])
-    }
-    #[inline(always)]
-    fn extract(&self, i: usize) -> bool {
-        self.0[i / 8].extract(i % 8)
-    }
-    #[inline(always)]
-    unsafe fn extract_unchecked(&self, i: usize) -> bool {
-        self.extract(i)
-    }
-    #[inline(always)]
-    fn replace(&mut self, i: usize, v: bool) {
-        self.0[i / 8].replace(i % 8, v)
-    }
-    #[inline(always)]
-    unsafe fn replace_unchecked(&mut self, i: usize, v: bool) {
-        self.replace(i, v)
-    }
-    #[inline(always)]
-    fn select(self, cond: Boolx16, other: Self) -> Self {
-        Boolx16([
-            self.0[0].select(cond.0[0], other.0[0]),
-            self.0[1].select(cond.0[1], other.0[1]),
-        ])
-    }
+pair_simd_value! {
+    F64x16, AutoF64x8, f64;
+    Boolx16, AutoBoolx8, bool;
 }
 
 macro_rules! bool_ops {
