@@ -29,7 +29,8 @@ workers, cluster start excluded, and for the native path also over the tasks' ow
 
 Needs: ``pip install fmpy "dask[distributed]"`` (fmpy only for the FMU path).
 
-Needs: ``pip install fmpy "dask[distributed]"``.
+The FMU and the binary are written into each worker's own local directory, which Dask
+removes when the worker closes, so a campaign leaves nothing behind on the workers.
 
 Integrity (importance-sampling) runs: ``python examples/dask_campaign.py integrity --runs N
 [--plain-runs P] --out DIR -- ARGS...`` splits the run indices into ranges aligned to the
@@ -61,11 +62,22 @@ _WRITTEN = {}
 _EXTRACTED = {}
 
 
+def _worker_directory():
+    """The running Dask worker's local directory (removed by Dask when the worker closes), or
+    None outside a worker (then ``tempfile`` picks the system's temporary directory)."""
+    try:
+        from distributed import get_worker
+
+        return get_worker().local_directory
+    except (ImportError, ValueError):
+        return None
+
+
 def _written(data, prefix, name, executable=False):
     """Writes ``data`` to a fresh temporary directory once per worker process; returns the path."""
     key = (prefix, hashlib.sha256(data).hexdigest())
     if key not in _WRITTEN:
-        d = tempfile.mkdtemp(prefix=prefix)
+        d = tempfile.mkdtemp(prefix=prefix, dir=_worker_directory())
         path = os.path.join(d, name)
         with open(path, "wb") as f:
             f.write(data)
