@@ -17,7 +17,7 @@
 //! TRUTH: `stationary`, `turn` or `inputs` (truth from inputs, a level body at rest).
 //! Only the function `measured` is counted: divide callgrind's Ir by SAMPLES.
 
-#[path = "../benches/common/mod.rs"]
+#[path = "common/mod.rs"]
 mod common;
 
 use std::hint::black_box;

@@ -1,5 +1,5 @@
 //! Cost of one IMU sample of a full run: truth + INS mechanization + error sources.
-//! `cargo bench -p inscoast --bench step`. `single/*`: one run, one sample per iteration
+//! `cargo bench -p inscoast-benches --bench step`. `single/*`: one run, one sample per iteration
 //! (what the FMU does); `batch/<path>/*`: one batch of runs in the SIMD lanes of each path
 //! this CPU has (4 lanes SSE2, 8 lanes AVX2 and AVX-512), reported per run-sample.
 

@@ -1,5 +1,5 @@
-//! What the FMU stepping bench (`benches/fmu_stepping.rs`) and its callgrind twin
-//! (`examples/step_cost.rs`) share: an instance of a truth ready to step, the outputs a
+//! What the FMU stepping bench (`benches/benches/fmu_stepping.rs`) and its callgrind twin
+//! (`fmu/examples/step_cost.rs`) share: an instance of a truth ready to step, the outputs a
 //! master reads, and the stepping loop, so that both measure the same work.
 
 use std::hint::black_box;

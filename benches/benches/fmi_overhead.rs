@@ -3,7 +3,7 @@
 //! default 20 s run in 0.01 s communication steps, every output read after every step.
 //! Target: the FMI run at most 10 % slower.
 //!
-//! `cargo xtask fmu && cargo bench -p inscoast-fmu --bench fmi_overhead`
+//! `cargo xtask fmu && cargo bench -p inscoast-benches --bench fmi_overhead`
 
 use std::hint::black_box;
 use std::path::PathBuf;

@@ -5,9 +5,10 @@
 //! step); `fmu/shared`: a later one (its companion steps come from the process-wide memo,
 //! as in a campaign of instances). Target: ≤ 1.5× `lone`.
 //!
-//! `cargo bench -p inscoast-fmu --bench fmu_stepping`. The same loops under callgrind
+//! `cargo bench -p inscoast-benches --bench fmu_stepping`. The same loops under callgrind
 //! (instruction counts, load-independent): `fmu/examples/step_cost.rs`.
 
+#[path = "../../fmu/examples/common/mod.rs"]
 mod common;
 
 use std::hint::black_box;

@@ -3,7 +3,7 @@
 //! IMU samples of the full nonlinear model, on all cores of the current rayon pool.
 //! Also one scenario of 1000 runs on one thread, for the per-sample cost.
 //!
-//! `cargo bench -p inscoast --bench campaign`
+//! `cargo bench -p inscoast-benches --bench campaign`
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use inscoast::Parameters;
