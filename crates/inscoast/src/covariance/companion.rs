@@ -4,9 +4,10 @@
 //! fixes, shared through the process-wide memo, saved and restored bit for bit.
 
 use super::NavMoments;
-use super::discretise::{discretise, symmetrise};
+use super::discretise::discretise;
 use super::model::{Initial, Model, NAV_STATES, TruthPoint, midpoint};
 use super::shared;
+use super::transition::Transition;
 use crate::config::ModelConfig;
 use crate::mechanization::NavState;
 use crate::source::SourceSet;
@@ -46,14 +47,12 @@ pub(super) struct Persistent {
 #[derive(Debug, Clone, Default)]
 pub(super) struct Cache {
     key: Option<(u64, TruthPoint)>,
-    phi: DMatrix<f64>,
-    phi_t: DMatrix<f64>,
+    phi: Transition,
     qd: DMatrix<f64>,
     /// (Φ, Q_d) for 2^k IMU periods at `levels_key`, for long time-invariant advances.
     levels_key: Option<TruthPoint>,
-    levels: Vec<(DMatrix<f64>, DMatrix<f64>)>,
-    work: DMatrix<f64>,
-    vwork: DVector<f64>,
+    levels: Vec<(Transition, DMatrix<f64>)>,
+    work: Vec<f64>,
     /// The name of this state in the process-wide memo, when it is shared.
     pub(super) lineage: Option<shared::Lineage>,
     /// Memoisable steps this companion computed itself rather than took from the memo.
@@ -171,28 +170,18 @@ impl TryFrom<Persistent> for Companion {
     }
 }
 
-/// P ← Φ P Φᵀ + Q_d, x̄ ← Φ x̄.
+/// P ← Φ P Φᵀ + Q_d, x̄ ← Φ x̄, in the fixed order of [`Transition`] (never a general
+/// matrix product, whose kernel depends on the CPU).
 fn apply(
     p: &mut DMatrix<f64>,
     mean: &mut DVector<f64>,
-    phi: &DMatrix<f64>,
-    phi_t: &DMatrix<f64>,
+    phi: &Transition,
     qd: &DMatrix<f64>,
-    work: &mut DMatrix<f64>,
-    vwork: &mut DVector<f64>,
+    work: &mut Vec<f64>,
 ) {
-    let n = p.nrows();
-    if work.shape() != (n, n) {
-        *work = DMatrix::zeros(n, n);
-        *vwork = DVector::zeros(n);
-    }
-    work.gemm(1.0, phi, p, 0.0);
-    p.copy_from(qd);
-    p.gemm(1.0, work, phi_t, 1.0);
-    symmetrise(p);
+    phi.congruence_add(p, qd, work);
     if mean.iter().any(|&x| x != 0.0) {
-        vwork.gemv(1.0, phi, mean, 0.0);
-        mean.copy_from(vwork);
+        phi.apply_to(mean.as_mut_slice(), work);
     }
 }
 
@@ -266,21 +255,12 @@ impl Companion {
         let key = (h_s.to_bits(), *mid);
         if self.cache.key != Some(key) {
             let (phi, qd) = discretise(&self.s.model.dynamics(mid), &self.s.model.noise(), h_s);
-            self.cache.phi_t = phi.transpose();
-            self.cache.phi = phi;
+            self.cache.phi = Transition::new(&phi);
             self.cache.qd = qd;
             self.cache.key = Some(key);
         }
         let c = &mut self.cache;
-        apply(
-            &mut self.s.p,
-            &mut self.s.mean,
-            &c.phi,
-            &c.phi_t,
-            &c.qd,
-            &mut c.work,
-            &mut c.vwork,
-        );
+        apply(&mut self.s.p, &mut self.s.mean, &c.phi, &c.qd, &mut c.work);
         self.s.time_s += h_s;
     }
 
@@ -309,27 +289,22 @@ impl Companion {
         while m > 0 {
             if k == self.cache.levels.len() {
                 let level = if k == 0 {
-                    discretise(&self.s.model.dynamics(&here), &self.s.model.noise(), dt)
+                    let (phi, qd) =
+                        discretise(&self.s.model.dynamics(&here), &self.s.model.noise(), dt);
+                    (Transition::new(&phi), qd)
                 } else {
-                    let (phi, q) = &self.cache.levels[k - 1];
-                    let mut q2 = phi * q * phi.transpose() + q;
-                    symmetrise(&mut q2);
-                    (phi * phi, q2)
+                    let c = &mut self.cache;
+                    let (phi, q) = &c.levels[k - 1];
+                    let mut q2 = q.clone();
+                    phi.congruence_add(&mut q2, q, &mut c.work);
+                    (phi.square(), q2)
                 };
                 self.cache.levels.push(level);
             }
             if m & 1 == 1 {
                 let c = &mut self.cache;
                 let (phi, q) = &c.levels[k];
-                apply(
-                    &mut self.s.p,
-                    &mut self.s.mean,
-                    phi,
-                    &phi.transpose(),
-                    q,
-                    &mut c.work,
-                    &mut c.vwork,
-                );
+                apply(&mut self.s.p, &mut self.s.mean, phi, q, &mut c.work);
             }
             m >>= 1;
             k += 1;

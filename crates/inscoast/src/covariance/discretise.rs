@@ -514,10 +514,7 @@ mod tests {
             ..Default::default()
         };
         if all_blocks {
-            p.gyro_turnon_sigma_dps = 0.01;
-            p.accel_turnon_sigma_g = 1e-3;
-            p.gyro_rrw_dps_per_rts = 1e-3;
-            p.accel_rrw_g_per_rts = 1e-4;
+            crate::covariance::with_every_block(&mut p);
         }
         let cfg = crate::config::ModelConfig::new(&p).unwrap();
         let model = Model::initial(&cfg, crate::source::SourceSet::ALL).model;

@@ -71,7 +71,8 @@
 //! `model.rs` holds the state layout and F, Q; `companion.rs` the [`Companion`], which
 //! propagates them; `prediction.rs` the outputs ([`NavMoments`]) and [`predict`];
 //! `discretise.rs`, `exceedance.rs` and `shared.rs` the matrix exponential, the Gaussian
-//! tail probabilities and the process-wide step memo.
+//! tail probabilities and the process-wide step memo; `transition.rs` the products with Φ,
+//! in one fixed order (the same bits on every CPU).
 
 mod companion;
 mod discretise;
@@ -79,6 +80,7 @@ mod exceedance;
 mod model;
 mod prediction;
 mod shared;
+mod transition;
 
 pub use companion::{Companion, CompanionStateError, HORIZON_S};
 pub use discretise::discretise;
@@ -98,6 +100,16 @@ use {
     nalgebra::{DMatrix, DVector},
     prediction::propagate_turn,
 };
+
+/// Switches on the sensor blocks the study leaves out (turn-on biases, rate random walks),
+/// so that the companion carries all 27 states.
+#[cfg(test)]
+fn with_every_block(p: &mut model_description::Parameters) {
+    p.gyro_turnon_sigma_dps = 0.01;
+    p.accel_turnon_sigma_g = 1e-3;
+    p.gyro_rrw_dps_per_rts = 1e-3;
+    p.accel_rrw_g_per_rts = 1e-4;
+}
 
 #[cfg(test)]
 mod tests;
