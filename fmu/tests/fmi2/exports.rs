@@ -84,3 +84,27 @@ fn exported_symbols_are_exactly_the_fmi2_api() {
     );
     assert_eq!(exported.len(), 34);
 }
+
+/// No general dynamic matrix product is linked into the FMU: nalgebra routes those to the
+/// `matrixmultiply` crate, which picks its kernel (FMA or not) on the CPU it runs on, so
+/// σ, p_hal and the protection levels would differ in their last bits between machines.
+/// Every function of that crate carries its name (symbols, panic locations), and the
+/// linker drops what nothing calls: one reachable product puts the name into the binary.
+#[test]
+fn the_binary_links_no_run_time_dispatched_matrix_kernel() {
+    let import = crate::common::import();
+    let so = import
+        .archive_path()
+        .join("binaries")
+        .join("linux64")
+        .join("InsCoast.so");
+    let bytes = std::fs::read(&so).unwrap_or_else(|e| panic!("{}: {e}", so.display()));
+    let name = b"matrixmultiply";
+    let hits = bytes.windows(name.len()).filter(|w| w == name).count();
+    assert_eq!(
+        hits,
+        0,
+        "{} links the matrixmultiply crate ({hits} mentions)",
+        so.display()
+    );
+}
