@@ -44,8 +44,8 @@ const FMI2_CS_API: [&str; 34] = [
     "fmi2GetStringStatus",
 ];
 
-#[test]
-fn exported_symbols_are_exactly_the_fmi2_api() {
+/// The unpacked FMU (kept alive: it owns the directory) and its binary's path.
+fn packaged_binary() -> (fmi::fmi2::import::Fmi2Import, std::path::PathBuf) {
     let import = crate::common::import();
     let so = import
         .archive_path()
@@ -53,6 +53,12 @@ fn exported_symbols_are_exactly_the_fmi2_api() {
         .join("linux64")
         .join("InsCoast.so");
     assert!(so.exists(), "{} missing from the FMU", so.display());
+    (import, so)
+}
+
+#[test]
+fn exported_symbols_are_exactly_the_fmi2_api() {
+    let (_import, so) = packaged_binary();
     let out = Command::new("nm")
         .args(["-D", "--defined-only"])
         .arg(&so)
@@ -92,12 +98,7 @@ fn exported_symbols_are_exactly_the_fmi2_api() {
 /// linker drops what nothing calls: one reachable product puts the name into the binary.
 #[test]
 fn the_binary_links_no_run_time_dispatched_matrix_kernel() {
-    let import = crate::common::import();
-    let so = import
-        .archive_path()
-        .join("binaries")
-        .join("linux64")
-        .join("InsCoast.so");
+    let (_import, so) = packaged_binary();
     let bytes = std::fs::read(&so).unwrap_or_else(|e| panic!("{}: {e}", so.display()));
     let name = b"matrixmultiply";
     let hits = bytes.windows(name.len()).filter(|w| w == name).count();
