@@ -52,6 +52,7 @@ pub(super) struct Cache {
     /// (Φ, Q_d) for 2^k IMU periods at `levels_key`, for long time-invariant advances.
     levels_key: Option<TruthPoint>,
     levels: Vec<(Transition, DMatrix<f64>)>,
+    /// Scratch space of the products with Φ.
     work: Vec<f64>,
     /// The name of this state in the process-wide memo, when it is shared.
     pub(super) lineage: Option<shared::Lineage>,

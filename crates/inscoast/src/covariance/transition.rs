@@ -18,7 +18,8 @@
 //! - (Φ²)_ij = Σ_(l<m) Φ_il Φ_lj for i < m, plus Φ_ij · d_j for j ≥ m; d_i² below.
 //!
 //! The structural zeros (the diagonal rows' off-diagonal entries) are never multiplied: a
-//! 15-state step costs about 2 700 multiply–adds instead of 2 × 15³.
+//! 15-state step costs about 3 300 multiply–adds instead of the 2 × 15³ = 6 750 of two
+//! dense products.
 
 use nalgebra::DMatrix;
 
