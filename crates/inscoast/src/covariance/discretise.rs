@@ -51,7 +51,8 @@ const MAX_SCALE_EXP: i32 = 60;
 
 /// Maximum absolute column sum.
 pub(crate) fn one_norm(a: &DMatrix<f64>) -> f64 {
-    a.column_iter()
+    a.as_slice()
+        .chunks_exact(a.nrows().max(1))
         .map(|c| c.iter().map(|x| x.abs()).sum::<f64>())
         .fold(0.0, f64::max)
 }
@@ -242,12 +243,14 @@ fn square(phi: &DMatrix<f64>, phi_t: &SparseColumns) -> DMatrix<f64> {
 /// sum += term; whether no entry of `term` mattered (relative to the new sum, or
 /// absolutely below `floor`).
 fn accumulate(sum: &mut [f64], term: &[f64], floor: f64) -> bool {
-    let mut matters = false;
     for (s, &t) in sum.iter_mut().zip(term) {
         *s += t;
-        matters |= (t.abs() > REL_TOL * s.abs()) & (t.abs() > floor);
     }
-    !matters
+    // Checked after the sum (stopping at the first entry that matters).
+    !term
+        .iter()
+        .zip(sum.iter())
+        .any(|(&t, &s)| (t.abs() > REL_TOL * s.abs()) & (t.abs() > floor))
 }
 
 /// φ₁(x) = (eˣ − 1)/x, 1 at 0.
@@ -279,7 +282,8 @@ fn decoupled(
 pub fn discretise(f: &DMatrix<f64>, qc: &DMatrix<f64>, h_s: f64) -> (DMatrix<f64>, DMatrix<f64>) {
     let n = f.nrows();
     let plain = one_norm(f) * h_s.abs();
-    if !plain.is_finite() || !h_s.is_finite() || f.iter().chain(qc.iter()).any(|x| !x.is_finite()) {
+    let finite = |a: &DMatrix<f64>| a.as_slice().iter().all(|x| x.is_finite());
+    if !plain.is_finite() || !h_s.is_finite() || !finite(f) || !finite(qc) {
         let nan = DMatrix::from_element(n, n, f64::NAN);
         return (nan.clone(), nan);
     }

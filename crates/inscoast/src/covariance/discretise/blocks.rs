@@ -95,13 +95,12 @@ type Vm = SVector<f64, M>;
 type Mm = SMatrix<f64, M, M>;
 
 /// Whether no entry of `term` changes its entry of `sum` (which already includes it): as
-/// the general series decides it.
+/// the general series decides it. Stops at the first entry that still matters.
 fn settled(term: &[f64], sum: &[f64], floor: f64) -> bool {
-    let mut matters = false;
-    for (&t, &s) in term.iter().zip(sum) {
-        matters |= (t.abs() > REL_TOL * s.abs()) & (t.abs() > floor);
-    }
-    !matters
+    !term
+        .iter()
+        .zip(sum)
+        .any(|(&t, &s)| (t.abs() > REL_TOL * s.abs()) & (t.abs() > floor))
 }
 
 /// e^(A h) and ∫₀ʰ e^(A s) Q e^(Aᵀ s) ds by the plain series, for an A whose balanced
@@ -150,11 +149,14 @@ pub(super) fn discretise(
         return None;
     }
     let (m, r) = (M, n - M);
-    for j in 0..n {
-        for i in 0..n {
-            if i != j && (i >= m || j >= m) && qc[(i, j)] != 0.0 {
-                return None;
-            }
+    for (j, col) in qc.as_slice().chunks_exact(n).enumerate() {
+        let cross = if j < m { &col[m..] } else { col };
+        if cross
+            .iter()
+            .enumerate()
+            .any(|(i, &x)| x != 0.0 && i + n - cross.len() != j)
+        {
+            return None;
         }
     }
     let norm = balanced_one_norm(&f.view((0, 0), (m, m)).into_owned(), MAX_SERIES_NORM / h) * h;
@@ -185,10 +187,10 @@ pub(super) fn discretise(
             let w = ws[k * r + jj];
             let t = w * tab.c[k];
             phib[jj] += t;
-            quiet &= settled(t.as_slice(), phib[jj].as_slice(), floor_phi);
+            quiet = quiet && settled(t.as_slice(), phib[jj].as_slice(), floor_phi);
             let t = w * (qj * tab.alpha[k]);
             qnb[jj] += t;
-            quiet &= settled(t.as_slice(), qnb[jj].as_slice(), floor_qnb);
+            quiet = quiet && settled(t.as_slice(), qnb[jj].as_slice(), floor_qnb);
             let beta = &tab.beta[k * K_MAX..k * K_MAX + k + 1];
             let mut u = w * (0.5 * qj * beta[k]);
             for (l, &b) in beta[..k].iter().enumerate() {
@@ -198,7 +200,7 @@ pub(super) fn discretise(
         }
         let shell = g + g.transpose();
         qnn += shell;
-        quiet &= settled(shell.as_slice(), qnn.as_slice(), floor_qnn);
+        quiet = quiet && settled(shell.as_slice(), qnn.as_slice(), floor_qnn);
         if k == 0 {
             let max = |v: &[Vm]| v.iter().fold(0.0f64, |a, x| a.max(x.amax()));
             floor_phi = 1e-40 * max(&phib);
