@@ -44,8 +44,8 @@ const FMI2_CS_API: [&str; 34] = [
     "fmi2GetStringStatus",
 ];
 
-#[test]
-fn exported_symbols_are_exactly_the_fmi2_api() {
+/// The unpacked FMU (kept alive: it owns the directory) and its binary's path.
+fn packaged_binary() -> (fmi::fmi2::import::Fmi2Import, std::path::PathBuf) {
     let import = crate::common::import();
     let so = import
         .archive_path()
@@ -53,6 +53,12 @@ fn exported_symbols_are_exactly_the_fmi2_api() {
         .join("linux64")
         .join("InsCoast.so");
     assert!(so.exists(), "{} missing from the FMU", so.display());
+    (import, so)
+}
+
+#[test]
+fn exported_symbols_are_exactly_the_fmi2_api() {
+    let (_import, so) = packaged_binary();
     let out = Command::new("nm")
         .args(["-D", "--defined-only"])
         .arg(&so)
@@ -83,4 +89,23 @@ fn exported_symbols_are_exactly_the_fmi2_api() {
         "exports differ from the FMI 2.0 CS API: extra {extra:?}, missing {missing:?}"
     );
     assert_eq!(exported.len(), 34);
+}
+
+/// No general dynamic matrix product is linked into the FMU: nalgebra routes those to the
+/// `matrixmultiply` crate, which picks its kernel (FMA or not) on the CPU it runs on, so
+/// σ, p_hal and the protection levels would differ in their last bits between machines.
+/// Every function of that crate carries its name (symbols, panic locations), and the
+/// linker drops what nothing calls: one reachable product puts the name into the binary.
+#[test]
+fn the_binary_links_no_run_time_dispatched_matrix_kernel() {
+    let (_import, so) = packaged_binary();
+    let bytes = std::fs::read(&so).unwrap_or_else(|e| panic!("{}: {e}", so.display()));
+    let name = b"matrixmultiply";
+    let hits = bytes.windows(name.len()).filter(|w| w == name).count();
+    assert_eq!(
+        hits,
+        0,
+        "{} links the matrixmultiply crate ({hits} mentions)",
+        so.display()
+    );
 }
