@@ -6,9 +6,42 @@
 //! which is why the FMU is packaged by its own `-p` build; the last check shows that this
 //! unification is real, so the first two can fail.
 //!
+//! The same `cargo tree` also guards the test command's compile time: the FMU's own build
+//! must resolve every third-party crate with the features the workspace build gives it (the
+//! `workspace-hack` crate makes it so), or `cargo xtask test` compiles that crate and all above
+//! it twice.
+//!
 //! No α: deterministic.
 
+use std::collections::{BTreeMap, BTreeSet};
 use std::process::Command;
+
+/// Every package of the `cargo tree` of `args`, with the feature sets it is built with
+/// (a crate built for the host and for the target may have two).
+fn features_by_package(args: &[&str]) -> BTreeMap<String, BTreeSet<String>> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let o = Command::new(cargo)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["tree", "--offline", "--prefix", "none", "--no-dedupe"])
+        .args(["--format", "{p}|{f}"])
+        .args(args)
+        .output()
+        .expect("cargo runs");
+    assert!(
+        o.status.success(),
+        "cargo tree failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let mut out = BTreeMap::<String, BTreeSet<String>>::new();
+    for line in String::from_utf8_lossy(&o.stdout).lines() {
+        if let Some((package, features)) = line.split_once('|') {
+            out.entry(package.to_string())
+                .or_default()
+                .insert(features.to_string());
+        }
+    }
+    out
+}
 
 /// The features of `inscoast` that cargo enables when building `selection`.
 fn inscoast_features(selection: &[&str]) -> String {
@@ -47,4 +80,24 @@ fn release_builds_of_the_cli_and_the_fmu_have_no_seeded_defects() {
     assert!(tree.contains("feature \"mutations\""), "{tree}");
     let tree = inscoast_features(&["--workspace"]);
     assert!(tree.contains("feature \"mutations\""), "{tree}");
+}
+
+#[test]
+fn the_fmu_build_resolves_every_dependency_as_the_workspace_build_does() {
+    let fmu = features_by_package(&["-p", "inscoast-fmu", "-e", "normal,build"]);
+    let workspace = features_by_package(&["--workspace", "-e", "normal,build,dev"]);
+    // Workspace members are compiled again anyway (another feature of inscoast, clippy's
+    // driver); their path is in the package's name.
+    let differ: Vec<String> = fmu
+        .iter()
+        .filter(|(p, f)| !p.contains('(') && workspace.get(*p) != Some(*f))
+        .map(|(p, f)| format!("{p}: FMU {f:?}, workspace {:?}", workspace.get(p)))
+        .collect();
+    assert!(
+        fmu.len() > 50 && differ.is_empty(),
+        "{} packages resolved ({} differ; run `cargo hakari generate`):\n{}",
+        fmu.len(),
+        differ.len(),
+        differ.join("\n")
+    );
 }
