@@ -95,7 +95,7 @@ fn the_fmu_build_resolves_every_dependency_as_the_workspace_build_does() {
         .collect();
     assert!(
         fmu.len() > 50 && differ.is_empty(),
-        "{} packages resolved ({} differ; run `cargo hakari generate`):\n{}",
+        "{} packages resolved ({} differ: give each in workspace-hack/Cargo.toml the workspace build's features):\n{}",
         fmu.len(),
         differ.len(),
         differ.join("\n")
