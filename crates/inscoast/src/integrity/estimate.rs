@@ -19,9 +19,7 @@ use crate::campaign::{Axis, CHUNK_RUNS, TruthScales, samples_in};
 use crate::config::{ModelConfig, Trajectory};
 use crate::rng::Streams;
 use crate::run::{Run, RunBatch};
-
-/// Runs stepped together in the lanes of one [`RunBatch`] (the bits do not depend on it).
-const BATCH_LANES: usize = 4;
+use crate::simd::{Kernel, LaneCount, SimdPath, SupportedLanes, dispatch};
 use model_description::ValueError;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -263,10 +261,49 @@ struct ExceedanceRunner<'a> {
     times: Vec<u64>,
     limits: Vec<(Axis, f64)>,
     proposal: Option<&'a Arc<Proposal>>,
+    /// The SIMD path the runs are stepped on (the bits do not depend on it).
+    path: SimdPath,
+}
+
+/// One chunk of runs on the lanes of the dispatched path.
+struct ChunkKernel<'r, 'a> {
+    runner: &'r ExceedanceRunner<'a>,
+    chunk: u64,
+    progress: &'r (dyn Fn(u64) + Sync),
+}
+
+impl Kernel for ChunkKernel<'_, '_> {
+    type Output = ChunkSums;
+
+    #[inline(always)]
+    fn run<const N: usize>(self) -> ChunkSums
+    where
+        LaneCount<N>: SupportedLanes<N>,
+    {
+        self.runner.run_chunk_on::<N>(self.chunk, self.progress)
+    }
 }
 
 impl ExceedanceRunner<'_> {
+    /// The exceedance sums of one chunk, its runs stepped `N` at a time on the process's SIMD
+    /// path (4 lanes on SSE2, 8 on AVX2, 16 on AVX-512). Each lane is its run alone, bit for
+    /// bit, and lanes are summed in run order, so the sums do not depend on the path.
     fn run_chunk(&self, chunk: u64, progress: &(dyn Fn(u64) + Sync)) -> ChunkSums {
+        dispatch(
+            self.path,
+            ChunkKernel {
+                runner: self,
+                chunk,
+                progress,
+            },
+        )
+    }
+
+    #[inline(always)]
+    fn run_chunk_on<const N: usize>(&self, chunk: u64, progress: &(dyn Fn(u64) + Sync)) -> ChunkSums
+    where
+        LaneCount<N>: SupportedLanes<N>,
+    {
         let nt = self.times.len();
         let nl = self.limits.len();
         let mut st = ChunkSums {
@@ -282,8 +319,8 @@ impl ExceedanceRunner<'_> {
         let fixed = matches!(self.cfg.trajectory, Trajectory::Stationary);
         let mut g0 = first;
         while g0 < last {
-            let n_lanes = ((last - g0) as usize).min(BATCH_LANES);
-            let idx: [u64; BATCH_LANES] = std::array::from_fn(|i| g0 + i.min(n_lanes - 1) as u64);
+            let n_lanes = ((last - g0) as usize).min(N);
+            let idx: [u64; N] = std::array::from_fn(|i| g0 + i.min(n_lanes - 1) as u64);
             let runs = idx.map(|r| {
                 let mut streams = Streams::new(self.cfg.seed, r);
                 if let Some(p) = self.proposal {
@@ -291,11 +328,11 @@ impl ExceedanceRunner<'_> {
                 }
                 Run::with_streams(self.cfg.clone(), streams)
             });
-            let mut batch = RunBatch::<BATCH_LANES>::from_runs(self.cfg.clone(), runs);
+            let mut batch = RunBatch::<N>::from_runs(self.cfg.clone(), runs);
             let mut scales = TruthScales::of(batch.truth().state());
             // Per lane: first crossing sample per limit, and the "at" flags per limit × time.
-            let mut first_cross = vec![[u64::MAX; BATCH_LANES]; nl];
-            let mut at = vec![[false; BATCH_LANES]; nl * nt];
+            let mut first_cross = vec![[u64::MAX; N]; nl];
+            let mut at = vec![[false; N]; nl * nt];
             let sq: Vec<(f64, f64, Axis)> =
                 self.limits.iter().map(|&(a, l)| (l, l * l, a)).collect();
             let mut j = 0usize;
@@ -387,6 +424,7 @@ impl<'a> ExceedanceRunner<'a> {
             times,
             limits: spec.limits(),
             proposal,
+            path: crate::simd::process_path()?,
         })
     }
 
@@ -517,6 +555,24 @@ pub fn run_chunks(
             Ok(())
         },
     )?;
+    Ok(out)
+}
+
+/// [`run_chunks`] on `path` instead of the process's path (the tests compare the paths).
+#[cfg(test)]
+pub(crate) fn run_chunks_on_path(
+    path: SimdPath,
+    cfg: &Arc<ModelConfig>,
+    spec: &IsSpec,
+    proposal: Option<&Arc<Proposal>>,
+) -> Result<Vec<ChunkSums>, ValueError> {
+    let mut runner = ExceedanceRunner::new(cfg, spec, proposal)?;
+    runner.path = path;
+    let mut out = Vec::new();
+    runner.drive(0, spec.runs.div_ceil(CHUNK_RUNS), &|_| {}, &mut |ch| {
+        out.push(ch);
+        Ok(())
+    })?;
     Ok(out)
 }
 

@@ -145,3 +145,26 @@ fn chunks_of_ranges_reduce_to_the_bits_of_one_run_set() {
     assert!(reduce(&cfg, &lp.spec, &twice).is_err());
     assert!(reduce(&cfg, &lp.spec, &chunks[..chunks.len() - 1]).is_err());
 }
+
+#[test]
+fn every_simd_path_gives_the_same_chunk_sums() {
+    use crate::simd::SimdPath;
+    let cfg = cfg(SourceSet::ALL);
+    let lin = Linearisation::new(&cfg, 200).unwrap();
+    // 50 runs: three whole chunks and one of two runs (a batch with idle lanes on every path).
+    let spec = is_spec(50, &[1.0, 2.0], &[1.0], &[0.5]);
+    let lp = limit_plans(&cfg, &lin, &spec, &MixtureOptions::default())
+        .unwrap()
+        .remove(0);
+    for proposal in [None, Some(&lp.proposal)] {
+        let spec = if proposal.is_some() { &lp.spec } else { &spec };
+        let base = estimate::run_chunks_on_path(SimdPath::Sse2, &cfg, spec, proposal).unwrap();
+        assert_eq!(base.len(), 4);
+        let set = reduce(&cfg, spec, &base).unwrap();
+        assert!(set.estimates.iter().any(|e| e.p > 0.0), "some runs cross");
+        for path in SimdPath::ALL.into_iter().filter(|p| p.is_available()) {
+            let other = estimate::run_chunks_on_path(path, &cfg, spec, proposal).unwrap();
+            assert_eq!(other, base, "{path:?}, proposal {}", proposal.is_some());
+        }
+    }
+}
