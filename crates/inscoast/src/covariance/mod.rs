@@ -41,7 +41,7 @@
 //! `rrw_density`.
 //!
 //! # Discretisation
-//! Exact for a constant F ([`discretise`]): Φ = e^(F h), Q_d = ∫ e^(F s) Q_c e^(Fᵀ s) ds. For
+//! Exact for a constant F ([`discretise()`]): Φ = e^(F h), Q_d = ∫ e^(F s) Q_c e^(Fᵀ s) ds. For
 //! a stationary truth F is constant and (Φ, Q_d) are computed once per step size. For a
 //! moving truth F is re-evaluated each step at the step's mid-point (midpoint rule: second
 //! order in the step, so the only approximation is F's variation within one IMU sample).
