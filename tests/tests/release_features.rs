@@ -16,14 +16,12 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::process::Command;
 
-/// Every package of the `cargo tree` of `args`, with the feature sets it is built with
-/// (a crate built for the host and for the target may have two).
-fn features_by_package(args: &[&str]) -> BTreeMap<String, BTreeSet<String>> {
+/// What `cargo tree --offline ARGS` prints for this workspace.
+fn cargo_tree(args: &[&str]) -> String {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let o = Command::new(cargo)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(["tree", "--offline", "--prefix", "none", "--no-dedupe"])
-        .args(["--format", "{p}|{f}"])
+        .args(["tree", "--offline"])
         .args(args)
         .output()
         .expect("cargo runs");
@@ -32,8 +30,21 @@ fn features_by_package(args: &[&str]) -> BTreeMap<String, BTreeSet<String>> {
         "cargo tree failed: {}",
         String::from_utf8_lossy(&o.stderr)
     );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// Every package of the `cargo tree` of `args`, with the feature sets it is built with
+/// (a crate built for the host and for the target may have two).
+fn features_by_package(args: &[&str]) -> BTreeMap<String, BTreeSet<String>> {
+    let tree = cargo_tree(
+        &[
+            &["--prefix", "none", "--no-dedupe", "--format", "{p}|{f}"],
+            args,
+        ]
+        .concat(),
+    );
     let mut out = BTreeMap::<String, BTreeSet<String>>::new();
-    for line in String::from_utf8_lossy(&o.stdout).lines() {
+    for line in tree.lines() {
         if let Some((package, features)) = line.split_once('|') {
             out.entry(package.to_string())
                 .or_default()
@@ -45,26 +56,7 @@ fn features_by_package(args: &[&str]) -> BTreeMap<String, BTreeSet<String>> {
 
 /// The features of `inscoast` that cargo enables when building `selection`.
 fn inscoast_features(selection: &[&str]) -> String {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let o = Command::new(cargo)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args([
-            "tree",
-            "--offline",
-            "-e",
-            "normal,features",
-            "-i",
-            "inscoast",
-        ])
-        .args(selection)
-        .output()
-        .expect("cargo runs");
-    assert!(
-        o.status.success(),
-        "cargo tree failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
+    cargo_tree(&[&["-e", "normal,features", "-i", "inscoast"], selection].concat())
 }
 
 #[test]

@@ -545,6 +545,15 @@ pub fn run_chunks(
             ),
         ));
     }
+    chunks_of(&runner, runs, progress)
+}
+
+/// The chunks `runner` computes for the (checked) run range `runs`, in index order.
+fn chunks_of(
+    runner: &ExceedanceRunner,
+    runs: std::ops::Range<u64>,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Vec<ChunkSums>, ValueError> {
     let mut out = Vec::new();
     runner.drive(
         runs.start / CHUNK_RUNS,
@@ -558,7 +567,8 @@ pub fn run_chunks(
     Ok(out)
 }
 
-/// [`run_chunks`] on `path` instead of the process's path (the tests compare the paths).
+/// All chunks of the run set, as [`run_chunks`] computes them, on `path` instead of the
+/// process's path (the tests compare the paths).
 #[cfg(test)]
 pub(crate) fn run_chunks_on_path(
     path: SimdPath,
@@ -568,12 +578,7 @@ pub(crate) fn run_chunks_on_path(
 ) -> Result<Vec<ChunkSums>, ValueError> {
     let mut runner = ExceedanceRunner::new(cfg, spec, proposal)?;
     runner.path = path;
-    let mut out = Vec::new();
-    runner.drive(0, spec.runs.div_ceil(CHUNK_RUNS), &|_| {}, &mut |ch| {
-        out.push(ch);
-        Ok(())
-    })?;
-    Ok(out)
+    chunks_of(&runner, 0..spec.runs, &|_| {})
 }
 
 /// The run set from all its chunks, in index order (`0..⌈runs/CHUNK_RUNS⌉`, each once):
