@@ -57,6 +57,7 @@ mod imu_error;
 pub mod imu_spec;
 mod init_error;
 pub mod integrity;
+pub mod math;
 pub mod mechanization;
 #[cfg(feature = "mutations")]
 pub mod mutation;

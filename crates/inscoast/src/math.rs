@@ -1,0 +1,188 @@
+//! The elementary and normal-distribution functions every numeric result of the crate goes
+//! through, with the same bits on every x86-64 CPU.
+//!
+//! `f64::sin`, `exp`, `ln` … call the system's libm, and glibc picks an FMA or a plain
+//! variant of each at run time by the CPU it runs on: the same program then gives results
+//! that differ in their last bits between machines, and a Monte Carlo run or an FMU output
+//! is no longer reproducible bit for bit. These are the pure-Rust `libm` crate's functions
+//! (a port of musl's, no run-time dispatch; its only CPU-specific instructions, `sqrtsd` and
+//! `fma`, are correctly rounded). Clippy's `disallowed_methods` (each crate's `clippy.toml`)
+//! keeps the `f64` methods out of the model's code.
+//!
+//! Not here, because they are exact IEEE operations on every CPU: `sqrt`, `abs`, `powi`
+//! (repeated multiplication), `floor`, `round`, `to_radians`.
+
+pub use libm::{acos, asin, atan, atan2, cos, erfc, exp, expm1, hypot, log, log2, log10, pow, sin};
+
+/// (sin x, cos x) of `x_rad`.
+#[inline]
+pub fn sin_cos(x_rad: f64) -> (f64, f64) {
+    libm::sincos(x_rad)
+}
+
+/// Φ(z), the standard normal cdf, accurate in both tails.
+#[inline]
+pub fn norm_cdf(z: f64) -> f64 {
+    0.5 * erfc(-z * std::f64::consts::FRAC_1_SQRT_2)
+}
+
+/// Φ(−z) = 1 − Φ(z), the standard normal upper tail, accurate for large z.
+#[inline]
+pub fn norm_sf(z: f64) -> f64 {
+    0.5 * erfc(z * std::f64::consts::FRAC_1_SQRT_2)
+}
+
+/// Φ⁻¹(p), the standard normal quantile, for p in (0, 1): Wichura's algorithm AS 241
+/// (PPND16, Applied Statistics 37, 1988), relative error about 1e-16 down to p = 1e-300.
+/// Chosen over statrs' inverse error function because its only transcendental calls are
+/// `log` and `sqrt` (deterministic here) and it takes p itself, so tail quantiles keep
+/// their accuracy (no 1 − p cancellation). NaN outside (0, 1); ±∞ at 0 and 1.
+pub fn norm_quantile(p: f64) -> f64 {
+    if p.is_nan() || !(0.0..=1.0).contains(&p) {
+        return f64::NAN;
+    }
+    if p == 0.0 {
+        return f64::NEG_INFINITY;
+    }
+    if p == 1.0 {
+        return f64::INFINITY;
+    }
+    let poly = |c: &[f64], r: f64| c.iter().rev().fold(0.0, |acc, &ci| acc * r + ci);
+    let q = p - 0.5;
+    if q.abs() <= 0.425 {
+        let r = 0.180625 - q * q;
+        return q * poly(&A, r) / poly(&B, r);
+    }
+    let tail = if q < 0.0 { p } else { 1.0 - p };
+    let r = (-log(tail)).sqrt();
+    let v = if r <= 5.0 {
+        let r = r - 1.6;
+        poly(&C, r) / poly(&D, r)
+    } else {
+        let r = r - 5.0;
+        poly(&E, r) / poly(&F, r)
+    };
+    if q < 0.0 { -v } else { v }
+}
+
+/// erfc⁻¹(x) for x in (0, 2), through [`norm_quantile`]: erfc(y) = 2Φ(−y√2).
+pub fn erfc_inv(x: f64) -> f64 {
+    -norm_quantile(0.5 * x) * std::f64::consts::FRAC_1_SQRT_2
+}
+
+// AS 241's coefficients, lowest order first (the denominators' constant terms are 1).
+const A: [f64; 8] = [
+    3.387_132_872_796_366_608,
+    1.331_416_678_917_843_774_5e2,
+    1.971_590_950_306_551_442_7e3,
+    1.373_169_376_550_946_112_5e4,
+    4.592_195_393_154_987_145_7e4,
+    6.726_577_092_700_870_085_3e4,
+    3.343_057_558_358_812_810_5e4,
+    2.509_080_928_730_122_672_7e3,
+];
+const B: [f64; 8] = [
+    1.0,
+    4.231_333_070_160_091_125_2e1,
+    6.871_870_074_920_579_083e2,
+    5.394_196_021_424_751_107_7e3,
+    2.121_379_430_158_659_586_7e4,
+    3.930_789_580_009_271_061e4,
+    2.872_908_573_572_194_267_4e4,
+    5.226_495_278_852_854_561e3,
+];
+const C: [f64; 8] = [
+    1.423_437_110_749_683_577_34,
+    4.630_337_846_156_545_295_9,
+    5.769_497_221_460_691_405_5,
+    3.647_848_324_763_204_605_04,
+    1.270_458_252_452_368_382_58,
+    2.417_807_251_774_506_117_7e-1,
+    2.272_384_498_926_918_458_33e-2,
+    7.745_450_142_783_414_076_4e-4,
+];
+const D: [f64; 8] = [
+    1.0,
+    2.053_191_626_637_758_821_87,
+    1.676_384_830_183_803_849_4,
+    6.897_673_349_851_000_045_5e-1,
+    1.481_039_764_274_800_745_9e-1,
+    1.519_866_656_361_645_719_66e-2,
+    5.475_938_084_995_344_946e-4,
+    1.050_750_071_644_416_843_24e-9,
+];
+const E: [f64; 8] = [
+    6.657_904_643_501_103_777_2,
+    5.463_784_911_164_114_369_9,
+    1.784_826_539_917_291_335_8,
+    2.965_605_718_285_048_912_3e-1,
+    2.653_218_952_657_612_309_3e-2,
+    1.242_660_947_388_078_438_6e-3,
+    2.711_555_568_743_487_578_15e-5,
+    2.010_334_399_292_288_132_65e-7,
+];
+const F: [f64; 8] = [
+    1.0,
+    5.998_322_065_558_879_376_9e-1,
+    1.369_298_809_227_358_053_1e-1,
+    1.487_536_129_085_061_485_25e-2,
+    7.868_691_311_456_132_591e-4,
+    1.846_318_317_510_054_681_8e-5,
+    1.421_511_758_316_445_888_7e-7,
+    2.044_263_103_389_939_785_64e-15,
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rel(a: f64, b: f64) -> f64 {
+        ((a - b) / b).abs()
+    }
+
+    /// Φ(Φ⁻¹(p)) = p over 1e-300 … 1 − 1e-16 on both branches of each tail. A quantile error
+    /// δz shows in p as a relative error of about z·δz, so the bound is on the round trip's
+    /// error divided by 1 + z²: a few ulps; a wrong digit in any coefficient gives 1e-10.
+    #[test]
+    fn the_quantile_inverts_the_cdf_in_every_branch() {
+        let mut worst = 0.0f64;
+        let mut p = 1e-300;
+        while p < 0.5 {
+            for q in [p, 1.0 - p] {
+                let z = norm_quantile(q);
+                // The tail branch is checked where it is accurate: through the smaller tail.
+                let back = if q < 0.5 { norm_cdf(z) } else { norm_sf(z) };
+                let want = if q < 0.5 { q } else { 1.0 - q };
+                worst = worst.max(rel(back, want) / (1.0 + z * z));
+            }
+            p *= 1.37;
+        }
+        assert!(worst < 2e-15, "worst scaled round-trip error {worst:e}");
+    }
+
+    /// Against statrs' inverse error function (an independent implementation, Boost's
+    /// rational approximations) where both are accurate.
+    #[test]
+    fn erfc_inv_agrees_with_statrs() {
+        for &x in &[
+            1e-300, 1e-100, 1e-20, 2e-9, 1e-7, 3e-3, 0.1, 0.5, 1.3, 1.9, 1.999_999,
+        ] {
+            let want = statrs::function::erf::erfc_inv(x);
+            assert!(
+                rel(erfc_inv(x), want) < 1e-14,
+                "x = {x:e}: {} vs {want}",
+                erfc_inv(x)
+            );
+        }
+        assert_eq!(erfc_inv(1.0), 0.0);
+    }
+
+    #[test]
+    fn quantile_edges() {
+        assert_eq!(norm_quantile(0.0), f64::NEG_INFINITY);
+        assert_eq!(norm_quantile(1.0), f64::INFINITY);
+        assert!(norm_quantile(-0.1).is_nan() && norm_quantile(1.5).is_nan());
+        assert!(norm_quantile(f64::NAN).is_nan());
+        assert!(rel(norm_quantile(0.975), 1.959_963_984_540_054) < 1e-15);
+    }
+}
