@@ -15,6 +15,7 @@ use crate::study;
 use anyhow::{Context as _, Result};
 use inscoast::Parameters;
 use inscoast::campaign::{CampaignSpec, Component, Scenario, run_campaign, scenario_config};
+use inscoast::math;
 use model_description::Value;
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -53,7 +54,7 @@ pub struct Fit {
 /// P(max ≤ r) = (1 − e^(−r²/2σ²))ⁿ, σ = mean/√(π/2).
 pub fn rayleigh_max_quantile(mean: f64, n: u64, p: f64) -> f64 {
     let sigma = mean / (std::f64::consts::PI / 2.0).sqrt();
-    let x = -(-(p.ln() / n as f64).exp_m1()).ln();
+    let x = -math::log(-math::expm1(math::log(p) / n as f64));
     sigma * (2.0 * x).sqrt()
 }
 
@@ -80,7 +81,10 @@ impl TauEvaluator<'_> {
     /// τ with mean(τ) = target, by Illinois regula falsi on ln τ; `None` if the target lies
     /// outside the means at the ends of the search interval.
     fn solve(&mut self, target: f64, ends: ((f64, f64), (f64, f64))) -> Result<Option<f64>> {
-        let ((mut a, fa0), (mut b, fb0)) = ((ends.0.0.ln(), ends.0.1), (ends.1.0.ln(), ends.1.1));
+        let ((mut a, fa0), (mut b, fb0)) = (
+            (math::log(ends.0.0), ends.0.1),
+            (math::log(ends.1.0), ends.1.1),
+        );
         let (mut fa, mut fb) = (fa0 - target, fb0 - target);
         if fa > 0.0 || fb < 0.0 {
             return Ok(None);
@@ -88,9 +92,9 @@ impl TauEvaluator<'_> {
         let mut side = 0;
         for _ in 0..60 {
             let c = (a * fb - b * fa) / (fb - fa);
-            let fc = self.final_horizontal_at(c.exp())?.0 - target;
+            let fc = self.final_horizontal_at(math::exp(c))?.0 - target;
             if fc.abs() <= 1e-6 * target || (b - a).abs() < 1e-7 {
-                return Ok(Some(c.exp()));
+                return Ok(Some(math::exp(c)));
             }
             if fc < 0.0 {
                 a = c;
@@ -108,7 +112,7 @@ impl TauEvaluator<'_> {
                 side = 1;
             }
         }
-        Ok(Some(((a * fb - b * fa) / (fb - fa)).exp()))
+        Ok(Some(math::exp((a * fb - b * fa) / (fb - fa))))
     }
 }
 
@@ -156,7 +160,7 @@ pub fn fit(
     };
     let se = sd / (runs as f64).sqrt();
     let se_study = sd / (study::RUNS as f64).sqrt();
-    let delta = 2.0 * se.hypot(se_study);
+    let delta = 2.0 * math::hypot(se, se_study);
     let r_lo = e.solve(target - delta, (lo, hi))?;
     let r_hi = e.solve(target + delta, (lo, hi))?;
     Ok(Fit {
@@ -266,6 +270,7 @@ pub fn report(p: &Parameters, runs: u64, fits: &[Fit]) -> String {
 #[cfg(test)]
 mod tests {
     use super::rayleigh_max_quantile;
+    use inscoast::math;
 
     #[test]
     fn rayleigh_max_quantile_inverts_the_cdf() {
@@ -274,7 +279,7 @@ mod tests {
         let sigma = mean / (std::f64::consts::PI / 2.0).sqrt();
         for p in [0.05, 0.5, 0.95] {
             let r = rayleigh_max_quantile(mean, n, p);
-            let cdf = (1.0 - (-r * r / (2.0 * sigma * sigma)).exp()).powi(n as i32);
+            let cdf = (1.0 - math::exp(-r * r / (2.0 * sigma * sigma))).powi(n as i32);
             assert!((cdf - p).abs() < 1e-9, "p = {p}: cdf {cdf}");
         }
     }

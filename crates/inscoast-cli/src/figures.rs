@@ -14,6 +14,7 @@ use crate::report::ScenarioResult;
 use crate::study;
 use anyhow::{Result, anyhow};
 use inscoast::campaign::{Axis, Component};
+use inscoast::math;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -340,7 +341,7 @@ fn ned_figure<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, r: &ScenarioResu
         let counts = histogram_counts(&v, lo, hi, nb);
         let w = (hi - lo) / nb as f64;
         let pdf = |x: f64| {
-            v.len() as f64 * w * (-(x - mean).powi(2) / (2.0 * sd * sd)).exp()
+            v.len() as f64 * w * math::exp(-(x - mean).powi(2) / (2.0 * sd * sd))
                 / (sd * (2.0 * std::f64::consts::PI).sqrt())
         };
         let y_max = counts.iter().copied().max().unwrap_or(1) as f64 * 1.25;
@@ -414,7 +415,7 @@ fn attitude_vs_gyro_figure<DB: DrawingBackend>(
             .recorded
             .finals_ned_m
             .iter()
-            .map(|f| f[0].hypot(f[1]))
+            .map(|f| math::hypot(f[0], f[1]))
             .collect()
     };
     let (a, g) = (h(att), h(gyro));

@@ -10,6 +10,7 @@ use crate::design::coast_time_s;
 use crate::figures::drawing;
 use anyhow::Result;
 use inscoast::imu_spec::gm_peak;
+use inscoast::math;
 use inscoast::{ModelConfig, Parameters, Value};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -293,7 +294,7 @@ pub fn trade_space(p: &Parameters, q: &Question, n: usize) -> Result<TradeSpace>
     use rayon::prelude::*;
     let logspace = |lo: f64, hi: f64| -> Vec<f64> {
         (0..n)
-            .map(|i| lo * (hi / lo).powf(i as f64 / (n - 1) as f64))
+            .map(|i| lo * math::pow(hi / lo, i as f64 / (n - 1) as f64))
             .collect()
     };
     let arw = logspace(1e-3, 3.0);
@@ -398,8 +399,8 @@ fn trade_panel<DB: DrawingBackend>(
         .x_label_area_size(48)
         .y_label_area_size(70)
         .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale()))?;
-    let rx = (x1 / x0).powf(0.5 / (tr.arw.len() - 1) as f64);
-    let ry = (y1 / y0).powf(0.5 / (tr.bi.len() - 1) as f64);
+    let rx = math::pow(x1 / x0, 0.5 / (tr.arw.len() - 1) as f64);
+    let ry = math::pow(y1 / y0, 0.5 / (tr.bi.len() - 1) as f64);
     for (i, &a) in tr.arw.iter().enumerate() {
         for (j, &b) in tr.bi.iter().enumerate() {
             let c = match tr.coast[i][j] {

@@ -17,6 +17,7 @@
 mod common;
 
 use common::{absent, bin, ok, run_line, scratch};
+use inscoast::math;
 use std::path::{Path, PathBuf};
 
 fn readme() -> PathBuf {
@@ -104,7 +105,7 @@ fn kernel(gyro: bool, tau: f64, v: f64) -> f64 {
         }
         return scale * sum;
     }
-    let e = -(-x).exp_m1();
+    let e = -math::expm1(-x);
     if gyro {
         tau.powi(3) * e - tau * tau * v + 0.5 * tau * v * v
     } else {
@@ -132,16 +133,16 @@ fn closed_form_mean(gyro: bool, tau: f64) -> f64 {
 
 /// The τ at which the closed form gives `target` (bisection in ln τ; the mean grows with τ).
 fn closed_form_tau(gyro: bool, target: f64) -> f64 {
-    let (mut lo, mut hi) = (0.01f64.ln(), 1000f64.ln());
+    let (mut lo, mut hi) = (math::log(0.01f64), math::log(1000f64));
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
-        if closed_form_mean(gyro, mid.exp()) < target {
+        if closed_form_mean(gyro, math::exp(mid)) < target {
             lo = mid;
         } else {
             hi = mid;
         }
     }
-    (0.5 * (lo + hi)).exp()
+    math::exp(0.5 * (lo + hi))
 }
 
 #[test]

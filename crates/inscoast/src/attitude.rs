@@ -2,7 +2,9 @@
 //! (roll, pitch, yaw; z-y-x) of a body→NED quaternion.
 
 use crate::earth::LaneF64;
+use crate::math;
 use nalgebra::{Quaternion, SimdBool, UnitQuaternion, Vector3};
+use std::f64::consts::FRAC_PI_2;
 
 /// Exact exp of the rotation vector `phi_rad` as a unit quaternion.
 ///
@@ -45,7 +47,7 @@ pub fn exp_rotation_lanes<T: LaneF64>(phi_rad: &Vector3<T>) -> UnitQuaternion<T>
                 exp_series(t2i)
             } else {
                 let t = t2i.sqrt();
-                let (sh, ch) = (0.5 * t).sin_cos();
+                let (sh, ch) = math::sin_cos(0.5 * t);
                 (ch, sh / t)
             };
             w.replace(i, wi);
@@ -102,15 +104,50 @@ pub fn compose<T: LaneF64>(a: &UnitQuaternion<T>, b: &UnitQuaternion<T>) -> Unit
     ))
 }
 
-/// Body→NED quaternion from roll, pitch, yaw (rad), z-y-x convention.
+/// Body→NED quaternion from roll, pitch, yaw (rad), z-y-x convention: nalgebra's
+/// `from_euler_angles` formula with the sines and cosines from [`math`] (nalgebra's would
+/// take the system's, whose bits depend on the CPU).
 pub fn from_euler_rad(roll: f64, pitch: f64, yaw: f64) -> UnitQuaternion<f64> {
-    UnitQuaternion::from_euler_angles(roll, pitch, yaw)
+    let (sr, cr) = math::sin_cos(roll * 0.5);
+    let (sp, cp) = math::sin_cos(pitch * 0.5);
+    let (sy, cy) = math::sin_cos(yaw * 0.5);
+    UnitQuaternion::new_unchecked(Quaternion::new(
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ))
 }
 
-/// Roll, pitch, yaw (rad) of a body→NED quaternion, z-y-x convention.
+/// Roll, pitch, yaw (rad) of a body→NED quaternion, z-y-x convention: nalgebra's
+/// `euler_angles` (Slabaugh's formulas on the rotation matrix, gimbal lock included) with
+/// the inverse trigonometry from [`math`].
 pub fn to_euler_rad(q: &UnitQuaternion<f64>) -> Vector3<f64> {
-    let (r, p, y) = q.euler_angles();
-    Vector3::new(r, p, y)
+    let r = q.to_rotation_matrix();
+    let r = r.matrix();
+    if r[(2, 0)].abs() < 1.0 {
+        let pitch = -math::asin(r[(2, 0)]);
+        let c = math::cos(pitch);
+        let roll = math::atan2(r[(2, 1)] / c, r[(2, 2)] / c);
+        let yaw = math::atan2(r[(1, 0)] / c, r[(0, 0)] / c);
+        Vector3::new(roll, pitch, yaw)
+    } else if r[(2, 0)] <= -1.0 {
+        Vector3::new(math::atan2(r[(0, 1)], r[(0, 2)]), FRAC_PI_2, 0.0)
+    } else {
+        Vector3::new(-math::atan2(-r[(0, 1)], -r[(0, 2)]), -FRAC_PI_2, 0.0)
+    }
+}
+
+/// The rotation vector (rad) of `q`, angle in [0, π]: nalgebra's `scaled_axis` (axis of the
+/// quaternion with w ≥ 0, angle 2·atan2(|q⃗|, |w|)) with the atan2 from [`math`].
+pub fn scaled_axis_rad(q: &UnitQuaternion<f64>) -> Vector3<f64> {
+    let imag = q.imag();
+    let v = if q.w >= 0.0 { imag } else { -imag };
+    let n = v.norm();
+    if n <= 0.0 {
+        return Vector3::zeros();
+    }
+    (v / n) * (math::atan2(imag.norm(), q.w.abs()) * 2.0)
 }
 
 /// Re-normalises a quaternion that has drifted by rounding.
@@ -131,6 +168,7 @@ mod tests {
         for &mag in &[1e-9, 1e-5, 3e-3, 0.0099, 0.0101, 0.5, 2.0] {
             let v = Vector3::new(0.3, -0.5, 0.8).normalize() * mag;
             let ours = exp_rotation(&v);
+            #[allow(clippy::disallowed_methods)] // the reference
             let reference = UnitQuaternion::from_scaled_axis(v);
             let d = (ours.into_inner() - reference.into_inner()).norm();
             assert!(d < 2e-16, "θ = {mag}: {d}");
@@ -148,8 +186,8 @@ mod tests {
             2.0 * x - 1.0
         };
         for _ in 0..1000 {
-            let a = UnitQuaternion::from_euler_angles(3.0 * next(), 1.5 * next(), 3.0 * next());
-            let b = UnitQuaternion::from_euler_angles(3.0 * next(), 1.5 * next(), 3.0 * next());
+            let a = from_euler_rad(3.0 * next(), 1.5 * next(), 3.0 * next());
+            let b = from_euler_rad(3.0 * next(), 1.5 * next(), 3.0 * next());
             let v = Vector3::new(next(), 10.0 * next(), -9.8 + next());
             let w = Vector3::new(next(), next(), 10.0 * next());
             assert_eq!(cross(&v, &w), v.cross(&w));
@@ -165,5 +203,51 @@ mod tests {
         let q = from_euler_rad(0.1, -0.2, 1.3);
         let e = to_euler_rad(&q);
         assert!((e - Vector3::new(0.1, -0.2, 1.3)).norm() < 1e-14);
+    }
+
+    /// The Euler and rotation-vector conversions are nalgebra's formulas: they agree with
+    /// nalgebra's (which uses the system's libm) to rounding, over the whole sphere,
+    /// gimbal lock and the half-turn included, and invert each other.
+    #[test]
+    #[allow(clippy::disallowed_methods)] // nalgebra's own conversions are the reference
+    fn euler_and_rotation_vector_conversions_are_nalgebras() {
+        let mut x = 0.61_f64;
+        let mut next = || {
+            x = (x * 3.9 + 0.271).fract();
+            2.0 * x - 1.0
+        };
+        let mut cases: Vec<(f64, f64, f64)> = (0..2000)
+            .map(|_| (3.1 * next(), 1.55 * next(), 3.1 * next()))
+            .collect();
+        cases.extend([
+            (0.3, FRAC_PI_2, -0.2),
+            (0.3, -FRAC_PI_2, 0.7),
+            (0.0, 0.0, 0.0),
+        ]);
+        cases.push((std::f64::consts::PI, 0.0, 0.0));
+        for (r, p, y) in cases {
+            let ours = from_euler_rad(r, p, y);
+            let theirs = UnitQuaternion::from_euler_angles(r, p, y);
+            assert!((ours.into_inner() - theirs.into_inner()).norm() < 1e-15);
+            let (tr, tp, ty) = theirs.euler_angles();
+            let e = to_euler_rad(&theirs);
+            assert!(
+                (e - Vector3::new(tr, tp, ty)).norm() < 1e-9,
+                "{r} {p} {y}: {e:?}"
+            );
+            if p.abs() < 1.5 {
+                assert!(
+                    (e - Vector3::new(r, p, y)).norm() < 1e-13,
+                    "{r} {p} {y}: {e:?}"
+                );
+            }
+            let a = scaled_axis_rad(&theirs);
+            assert!((a - theirs.scaled_axis()).norm() < 1e-15, "{a:?}");
+            assert!((a - scaled_axis_rad(&ours)).norm() < 1e-14);
+        }
+        assert_eq!(
+            scaled_axis_rad(&UnitQuaternion::identity()),
+            Vector3::zeros()
+        );
     }
 }

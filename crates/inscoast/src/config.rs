@@ -14,6 +14,7 @@
 //!   processes by [`crate::imu_spec`].
 
 use crate::earth::{G0_MPS2, Terms};
+use crate::math;
 use crate::source::{Source, SourceSet};
 use model_description::{Parameters, ValueError};
 use nalgebra::Vector3;
@@ -159,8 +160,8 @@ fn sensor(
     } else {
         // τ/2 · (1 − e^(−2dt/τ)), with expm1 so small dt/τ loses no digits.
         (
-            (-dt_s / tau_s).exp(),
-            -0.5 * tau_s * (-2.0 * dt_s / tau_s).exp_m1(),
+            math::exp(-dt_s / tau_s),
+            -0.5 * tau_s * math::expm1(-2.0 * dt_s / tau_s),
         )
     };
     let gm_step_sigma = gm_density * var_factor.sqrt();
@@ -428,8 +429,8 @@ mod tests {
         let mut p = Parameters::default();
         let c = ModelConfig::new(&p).unwrap();
         let (dt, tau, q) = (0.01, p.gyro_gm_tau_s, p.gyro_gm_drive_dps.to_radians());
-        assert!((c.gyro.gm_phi - (-dt / tau).exp()).abs() < 1e-15);
-        let var = q * q * tau / 2.0 * (1.0 - (-2.0 * dt / tau).exp());
+        assert!((c.gyro.gm_phi - math::exp(-dt / tau)).abs() < 1e-15);
+        let var = q * q * tau / 2.0 * (1.0 - math::exp(-2.0 * dt / tau));
         assert!((c.gyro.gm_step_sigma - var.sqrt()).abs() < 1e-15 * var.sqrt().max(1.0));
         // Per-sample white σ is the table value; its density is σ √dt.
         assert!((c.gyro.white_sigma_per_sample - p.gyro_white_dps.to_radians()).abs() < 1e-18);

@@ -3,6 +3,7 @@
 //!
 //! Sources: NIMA TR8350.2 (WGS-84, 3rd ed.) §3–4; Groves (2013) §2.4, §5.4.
 
+use crate::math;
 use nalgebra::Vector3;
 
 /// Semi-major axis a (m).
@@ -138,7 +139,7 @@ impl Local<f64> {
     #[inline]
     /// The quantities at latitude `lat_rad` (rad) and height `height_m` (m), with `terms` applied.
     pub fn new(lat_rad: f64, height_m: f64, terms: &Terms) -> Self {
-        let (sin_lat, cos_lat) = lat_rad.sin_cos();
+        let (sin_lat, cos_lat) = math::sin_cos(lat_rad);
         Self::from_sin_cos(sin_lat, cos_lat, height_m, terms)
     }
 }
@@ -221,14 +222,14 @@ mod tests {
         // derived constants must agree, and so must the gravity they give (45°: 9.806 197 77).
         assert!((SOMIGLIANA_K - (B_M * GAMMA_P_MPS2 / (A_M * GAMMA_E_MPS2) - 1.0)).abs() < 1e-11);
         assert!((E2 - 0.006_694_379_990_14).abs() < 1e-14);
-        let s45 = std::f64::consts::FRAC_PI_4.sin();
+        let s45 = math::sin(std::f64::consts::FRAC_PI_4);
         assert!((gravity_ellipsoid_mps2(s45) - 9.806_197_77).abs() < 1e-8);
     }
 
     #[test]
     fn gravity_at_the_study_site() {
         let lat = (48.0 + 4.88 / 60.0_f64).to_radians();
-        let (s, c) = lat.sin_cos();
+        let (s, c) = math::sin_cos(lat);
         let g0 = gravity_ellipsoid_mps2(s);
         // Published-constant closed form at the site (48°04.88' N): 9.808 982 m/s².
         assert!((g0 - 9.808_982_02).abs() < 1e-8, "{g0}");
@@ -244,7 +245,7 @@ mod tests {
         let t = Terms::default();
         for &(lat, h) in &[(0.3_f64, 0.0), (0.84, 1000.0), (-1.2, 12_000.0)] {
             let l = Local::new(lat, h, &t);
-            let (s, c) = lat.sin_cos();
+            let (s, c) = math::sin_cos(lat);
             assert!((l.gravity_ned_mps2 - gravity_ned_mps2(s, c, h, true)).norm() < 1e-14);
             assert!((l.r_n_m - meridian_radius_m(s)).abs() < 1e-8);
             assert!((l.r_e_m - transverse_radius_m(s)).abs() < 1e-8);

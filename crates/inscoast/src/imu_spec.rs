@@ -35,6 +35,7 @@
 //! rarely state where its minimum lies); every preset states the T it assumes.
 
 use crate::earth::G0_MPS2;
+use crate::math;
 use model_description::{Parameters, ValueError};
 use serde::Serialize;
 
@@ -111,7 +112,7 @@ pub fn gm_allan_variance_normalised(x: f64) -> f64 {
         // Series: (2/3) x − (1/2) x² + …; avoids the cancellation of the closed form.
         return 2.0 / 3.0 * x - 0.5 * x * x;
     }
-    (2.0 * x - 3.0 + 4.0 * (-x).exp() - (-2.0 * x).exp()) / (x * x)
+    (2.0 * x - 3.0 + 4.0 * math::exp(-x) - math::exp(-2.0 * x)) / (x * x)
 }
 
 /// (τ_p / T, ADEV_peak / σ) of the first-order Gauss–Markov Allan deviation, by golden-section

@@ -4,6 +4,7 @@
 use crate::attitude::{from_euler_rad, to_euler_rad};
 use crate::config::ModelConfig;
 use crate::earth::{meridian_radius_m, transverse_radius_m};
+use crate::math;
 use crate::mechanization::NavState;
 use crate::rng::Streams;
 use crate::source::Source;
@@ -11,11 +12,11 @@ use nalgebra::Vector3;
 
 /// Moves `state` by a NED offset `d_ned_m` (m), converting to latitude/longitude/height.
 pub fn offset_position(state: &mut NavState, d_ned_m: &Vector3<f64>) {
-    let s = state.lat_rad.sin();
+    let s = math::sin(state.lat_rad);
     let rn = meridian_radius_m(s) + state.height_m;
     let re = transverse_radius_m(s) + state.height_m;
     state.lat_rad += d_ned_m.x / rn;
-    state.lon_rad += d_ned_m.y / (re * state.lat_rad.cos());
+    state.lon_rad += d_ned_m.y / (re * math::cos(state.lat_rad));
     state.height_m -= d_ned_m.z;
 }
 

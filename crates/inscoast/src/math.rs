@@ -12,7 +12,9 @@
 //! Not here, because they are exact IEEE operations on every CPU: `sqrt`, `abs`, `powi`
 //! (repeated multiplication), `floor`, `round`, `to_radians`.
 
-pub use libm::{acos, asin, atan, atan2, cos, erfc, exp, expm1, hypot, log, log2, log10, pow, sin};
+pub use libm::{
+    acos, asin, atan, atan2, cos, cosh, erfc, exp, expm1, hypot, log, log2, log10, pow, sin, sinh,
+};
 
 /// (sin x, cos x) of `x_rad`.
 #[inline]
@@ -50,7 +52,7 @@ pub fn norm_quantile(p: f64) -> f64 {
     let poly = |c: &[f64], r: f64| c.iter().rev().fold(0.0, |acc, &ci| acc * r + ci);
     let q = p - 0.5;
     if q.abs() <= 0.425 {
-        let r = 0.180625 - q * q;
+        let r = 0.180_625 - q * q;
         return q * poly(&A, r) / poly(&B, r);
     }
     let tail = if q < 0.0 { p } else { 1.0 - p };
@@ -70,7 +72,9 @@ pub fn erfc_inv(x: f64) -> f64 {
     -norm_quantile(0.5 * x) * std::f64::consts::FRAC_1_SQRT_2
 }
 
-// AS 241's coefficients, lowest order first (the denominators' constant terms are 1).
+// AS 241's coefficients as published, lowest order first (the denominators' constant
+// terms are 1); some carry more digits than an f64 holds.
+#[allow(clippy::excessive_precision)]
 const A: [f64; 8] = [
     3.387_132_872_796_366_608,
     1.331_416_678_917_843_774_5e2,
@@ -81,6 +85,7 @@ const A: [f64; 8] = [
     3.343_057_558_358_812_810_5e4,
     2.509_080_928_730_122_672_7e3,
 ];
+#[allow(clippy::excessive_precision)]
 const B: [f64; 8] = [
     1.0,
     4.231_333_070_160_091_125_2e1,
@@ -91,6 +96,7 @@ const B: [f64; 8] = [
     2.872_908_573_572_194_267_4e4,
     5.226_495_278_852_854_561e3,
 ];
+#[allow(clippy::excessive_precision)]
 const C: [f64; 8] = [
     1.423_437_110_749_683_577_34,
     4.630_337_846_156_545_295_9,
@@ -101,6 +107,7 @@ const C: [f64; 8] = [
     2.272_384_498_926_918_458_33e-2,
     7.745_450_142_783_414_076_4e-4,
 ];
+#[allow(clippy::excessive_precision)]
 const D: [f64; 8] = [
     1.0,
     2.053_191_626_637_758_821_87,
@@ -111,6 +118,7 @@ const D: [f64; 8] = [
     5.475_938_084_995_344_946e-4,
     1.050_750_071_644_416_843_24e-9,
 ];
+#[allow(clippy::excessive_precision)]
 const E: [f64; 8] = [
     6.657_904_643_501_103_777_2,
     5.463_784_911_164_114_369_9,
@@ -121,6 +129,7 @@ const E: [f64; 8] = [
     2.711_555_568_743_487_578_15e-5,
     2.010_334_399_292_288_132_65e-7,
 ];
+#[allow(clippy::excessive_precision)]
 const F: [f64; 8] = [
     1.0,
     5.998_322_065_558_879_376_9e-1,
@@ -163,6 +172,7 @@ mod tests {
     /// Against statrs' inverse error function (an independent implementation, Boost's
     /// rational approximations) where both are accurate.
     #[test]
+    #[allow(clippy::disallowed_methods)] // statrs is the reference here
     fn erfc_inv_agrees_with_statrs() {
         for &x in &[
             1e-300, 1e-100, 1e-20, 2e-9, 1e-7, 3e-3, 0.1, 0.5, 1.3, 1.9, 1.999_999,

@@ -11,6 +11,7 @@
 use crate::attitude::{compose, cross, exp_rotation_lanes, renormalize, rotate, rotate_inverse};
 use crate::config::ModelConfig;
 use crate::earth::{A_M, E2, LaneF64, Local, Terms};
+use crate::math;
 use nalgebra::SimdBool;
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -71,7 +72,7 @@ impl NavState {
     }
 
     fn fresh_trig(&self) -> LatTrig {
-        let (sin, cos) = self.lat_rad.sin_cos();
+        let (sin, cos) = math::sin_cos(self.lat_rad);
         let w2 = 1.0 - E2 * sin * sin;
         LatTrig {
             lat_rad: self.lat_rad,
@@ -115,7 +116,7 @@ fn small_sin_cos<T: LaneF64>(d: T) -> (T, T) {
         let (si, ci) = if di.abs() < 1e-4 {
             series(T::splat(di))
         } else {
-            let (a, b) = di.sin_cos();
+            let (a, b) = math::sin_cos(di);
             (T::splat(a), T::splat(b))
         };
         s.replace(i, si.extract(0));

@@ -12,10 +12,14 @@
 //! for Monte Carlo.
 //!
 //! **Gaussian draws** are `rand_distr`'s `StandardNormal` (Doornik's ZIGNOR ziggurat, 256
-//! layers), bit for bit. [`LaneStreams`] draws for N runs at once: the ziggurat's first
+//! layers, its layer table read out of `rand_distr` itself), with one difference: the wedge
+//! test's density and the tail's logarithms come from [`crate::math`], so that a draw is the
+//! same bits on every CPU (`rand_distr` calls the system's libm). The two agree on every draw
+//! of the tests here; they could differ only where the system's exp or ln rounds differently
+//! and the wedge comparison or a tail value falls within that last bit. [`LaneStreams`] draws for N runs at once: the ziggurat's first
 //! attempt (one u64 per lane, a table look-up, a multiply and a compare; accepted about
 //! 99 % of the time) runs in all lanes together; a lane that rejects rewinds its counter by
-//! one step and draws the whole number again with `rand_distr`, so every lane yields exactly
+//! one step and draws the whole number again with the scalar ziggurat, so every lane yields exactly
 //! the draw a lone run ([`Streams`]) makes from the same stream.
 //!
 //! # The change-of-measure seam
@@ -28,11 +32,12 @@
 //! With no tilt the seam is one never-taken branch per call and the draws are the plain
 //! streams' bits.
 
+use crate::math;
 use crate::simd::{LaneArray, LaneCount, Lanes, SupportedLanes, VerifiedPath};
 use crate::source::{N_SOURCES, Source};
 use nalgebra::Vector3;
 use rand::{Rng, RngCore};
-use rand_distr::StandardNormal;
+use rand_distr::{Open01, StandardNormal};
 use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
@@ -124,6 +129,8 @@ fn ziggurat_x() -> [f64; 257] {
 #[derive(Debug)]
 struct ZigTables {
     x: [f64; 257],
+    /// The density at the layer edges, exp(−x_i²/2), for the wedge test.
+    f: [f64; 257],
     pairs: [[f64; 2]; 256],
 }
 
@@ -133,13 +140,49 @@ fn zig_tables() -> &'static ZigTables {
         let x = ziggurat_x();
         ZigTables {
             x,
+            f: x.map(|xi| math::exp(-xi * xi / 2.0)),
             pairs: std::array::from_fn(|i| [x[i], x[i + 1]]),
         }
     })
 }
 
+/// One standard normal draw from `rng`: Doornik's ZIGNOR exactly as `rand_distr`'s
+/// `StandardNormal` makes it (the same words consumed, the same arithmetic), with its
+/// density and its tail's logarithms from [`math`] rather than the system's libm, whose
+/// bits depend on the CPU. A first attempt is accepted about 99 % of the time; the rest go
+/// through the wedge test or, from the base layer, Marsaglia's tail method.
+fn zignor<R: Rng>(rng: &mut R, tabs: &ZigTables) -> f64 {
+    let (x_tab, f_tab) = (&tabs.x, &tabs.f);
+    // The tail starts at R = x₁.
+    let r = x_tab[1];
+    loop {
+        let bits = rng.next_u64();
+        let i = (bits & 0xff) as usize;
+        // A float in [2, 4) from the top 52 bits, minus 3: uniform on [−1, 1).
+        let u = f64::from_bits((bits >> 12) | (1024 << 52)) - 3.0;
+        let x = u * x_tab[i];
+        if x.abs() < x_tab[i + 1] {
+            return x;
+        }
+        if i == 0 {
+            let (mut tx, mut ty) = (1.0f64, 0.0f64);
+            while -2.0 * ty < tx * tx {
+                let a: f64 = rng.sample(Open01);
+                let b: f64 = rng.sample(Open01);
+                tx = math::log(a) / r;
+                ty = math::log(b);
+            }
+            return if u < 0.0 { tx - r } else { r - tx };
+        }
+        if f_tab[i + 1] + (f_tab[i] - f_tab[i + 1]) * rng.random::<f64>() < math::exp(-x * x / 2.0)
+        {
+            return x;
+        }
+    }
+}
+
 /// `N` standard normal draws, lane `l` from the stream whose counter is `counters[l]`; the
-/// counters advance. Lane `l` is exactly `rand_distr::StandardNormal` sampled from a
+/// counters advance. Lane `l` is exactly [`zignor`] (`rand_distr`'s `StandardNormal`) sampled from a
 /// SplitMix64 with that counter, whatever `N` is and whichever lanes reject. Inside
 /// [`crate::simd::dispatch`] the first attempt takes the path's vector instructions.
 ///
@@ -184,7 +227,7 @@ fn standard_normals_on<const N: usize>(
         for l in 0..N {
             if reject >> l & 1 != 0 {
                 let mut r = SplitMix64::from_key(counters[l].wrapping_sub(GAMMA));
-                z[l] = r.sample(StandardNormal);
+                z[l] = zignor(&mut r, tabs);
                 counters[l] = r.x;
             }
         }
@@ -195,7 +238,7 @@ fn standard_normals_on<const N: usize>(
 /// Three successive standard normal draws per lane (`[draw][lane]`), the same bits as three
 /// calls of [`standard_normals_on`]: the path's kernel makes the three first attempts with
 /// its constants loaded once; a lane that rejects draw k is rewound to the counter before
-/// that draw and draws k and its successors again with `rand_distr`, in stream order.
+/// that draw and draws k and its successors again with the scalar ziggurat, in stream order.
 #[inline(always)]
 fn standard_normals3_on<const N: usize>(
     path: VerifiedPath,
@@ -224,7 +267,7 @@ fn standard_normals3_on<const N: usize>(
         let key = counters[l].wrapping_sub(GAMMA.wrapping_mul(3 - k as u64));
         let mut r = SplitMix64::from_key(key);
         for zk in &mut fixed[k..] {
-            zk[l] = r.sample(StandardNormal);
+            zk[l] = zignor(&mut r, tabs);
         }
         counters[l] = r.x;
     }
@@ -506,11 +549,26 @@ mod tests {
         assert!(x.windows(2).all(|w| w[0] > w[1]));
     }
 
-    /// Every lane of the batched draw equals `rand_distr` on its own stream, for all lane
-    /// counts the engine uses, over enough draws that every layer, the wedges and the tail
-    /// are exercised (about 1 % of draws leave the fast path; 1/256 of those hit the tail).
+    /// `ours` is `rand_distr`'s draw `want`: the same bits, but in the tail (|z| > R), whose
+    /// value is ln(U)/R computed with the system's libm by `rand_distr` and with
+    /// [`math::log`] by us, within 4 ulps. Returns whether it was a tail draw.
+    fn same_draw(ours: f64, want: f64) -> bool {
+        let tail = want.abs() > 3.654_152_885_361_009;
+        if tail {
+            let ulps = (ours.to_bits() as i64 - want.to_bits() as i64).unsigned_abs();
+            assert!(ulps <= 4, "tail draw {ours} against {want}");
+        } else {
+            assert_eq!(ours.to_bits(), want.to_bits());
+        }
+        tail
+    }
+
+    /// Every lane of the batched draw equals `rand_distr` on its own stream (see
+    /// [`same_draw`]), consuming the same words, for all lane counts the engine uses, over
+    /// enough draws that every layer, the wedges and the tail are exercised (about 1 % of
+    /// draws leave the fast path; 1/256 of those hit the tail).
     #[test]
-    fn batched_normals_are_rand_distr_bit_for_bit() {
+    fn batched_normals_are_rand_distrs_draws() {
         fn check<const N: usize>(draws: usize) {
             let keys: [u64; N] =
                 std::array::from_fn(|l| stream_key(5, l as u64, Source::GyroWhite));
@@ -521,8 +579,7 @@ mod tests {
                 let z = standard_normals(Source::GyroWhite, &mut counters);
                 for l in 0..N {
                     let want: f64 = refs[l].sample(StandardNormal);
-                    assert_eq!(z[l].to_bits(), want.to_bits());
-                    tail += (want.abs() > 3.654_152_885_361_009) as u32;
+                    tail += same_draw(z[l], want) as u32;
                 }
             }
             assert!(tail > 0, "the tail branch was not reached");
@@ -545,8 +602,7 @@ mod tests {
                     for (k, zk) in z.iter().enumerate() {
                         let before = refs[l].x;
                         let want: f64 = refs[l].sample(StandardNormal);
-                        assert_eq!(zk[l].to_bits(), want.to_bits(), "lane {l} draw {k}");
-                        tail += (want.abs() > 3.654_152_885_361_009) as u32;
+                        tail += same_draw(zk[l], want) as u32;
                         // More than one word consumed: the first attempt was rejected.
                         redrawn_later += (k > 0 && refs[l].x.wrapping_sub(before) != GAMMA) as u32;
                     }

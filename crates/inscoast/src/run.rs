@@ -6,6 +6,7 @@ use crate::config::ModelConfig;
 use crate::earth::{meridian_radius_m, transverse_radius_m};
 use crate::imu_error::{ImuErrors, ImuLanes};
 use crate::init_error::{initial_ins_state, offset_position};
+use crate::math;
 use crate::mechanization::{ImuSample, NavLanes, NavState, ins_step, ins_step_lanes};
 use crate::rng::{LaneStreams, Streams, Tilt};
 use crate::simd::{LaneArray, LaneCount, Lanes, SupportedLanes};
@@ -28,17 +29,17 @@ pub struct NavErrors {
 impl NavErrors {
     /// Horizontal position error magnitude (m).
     pub fn horizontal_m(&self) -> f64 {
-        self.pos_ned_m.x.hypot(self.pos_ned_m.y)
+        math::hypot(self.pos_ned_m.x, self.pos_ned_m.y)
     }
 
     /// The position part of [`NavErrors::between`] alone, N, E, D (m): what a per-sample
     /// alert-limit check needs, without the attitude's Euler angles.
     pub fn position_between(ins: &NavState, truth: &NavState) -> Vector3<f64> {
-        let s = truth.lat_rad.sin();
+        let s = math::sin(truth.lat_rad);
         let h = truth.height_m;
         Vector3::new(
             (ins.lat_rad - truth.lat_rad) * (meridian_radius_m(s) + h),
-            (ins.lon_rad - truth.lon_rad) * (transverse_radius_m(s) + h) * truth.lat_rad.cos(),
+            (ins.lon_rad - truth.lon_rad) * (transverse_radius_m(s) + h) * math::cos(truth.lat_rad),
             -(ins.height_m - truth.height_m),
         )
     }

@@ -15,6 +15,7 @@
 use crate::attitude::from_euler_rad;
 use crate::config::{ModelConfig, Trajectory};
 use crate::earth::{Local, Terms};
+use crate::math;
 use crate::mechanization::{ImuSample, NavState, stationary_sample};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -53,7 +54,7 @@ impl CoordinatedTurn {
             speed_mps,
             rate_rps,
             heading0_rad,
-            roll_rad: (speed_mps * rate_rps / g).atan(),
+            roll_rad: math::atan(speed_mps * rate_rps / g),
             lat_rad: cfg.lat0_rad,
             lon_rad: cfg.lon0_rad,
             height_m: cfg.height0_m,
@@ -68,7 +69,7 @@ impl CoordinatedTurn {
 
     /// True velocity in NED at `t_s` (m/s).
     pub fn velocity_ned_mps(&self, t_s: f64) -> Vector3<f64> {
-        let (s, c) = self.heading(t_s).sin_cos();
+        let (s, c) = math::sin_cos(self.heading(t_s));
         Vector3::new(self.speed_mps * c, self.speed_mps * s, 0.0)
     }
 
@@ -112,7 +113,7 @@ impl CoordinatedTurn {
         let (lat_mid, _) = self.rk4(self.lat_rad, self.lon_rad, self.time_s, 0.5 * dt_s);
         let here = Local::new(lat_mid, self.height_m, &self.terms);
         let v = self.velocity_ned_mps(t_mid);
-        let (s, c) = self.heading(t_mid).sin_cos();
+        let (s, c) = math::sin_cos(self.heading(t_mid));
         let v_dot = Vector3::new(-s, c, 0.0) * (self.speed_mps * self.rate_rps);
         let w_ie = here.earth_rate_ned_rps;
         let w_en = if self.terms.transport_rate {
@@ -136,7 +137,7 @@ impl CoordinatedTurn {
             * self.attitude(self.time_s + dt_s);
         let sample = ImuSample {
             f_b_mps2: q.inverse_transform_vector(&f_n),
-            w_ib_b_rps: inc.scaled_axis() / dt_s,
+            w_ib_b_rps: crate::attitude::scaled_axis_rad(&inc) / dt_s,
         };
         let (lat, lon) = self.rk4(self.lat_rad, self.lon_rad, self.time_s, dt_s);
         self.lat_rad = lat;

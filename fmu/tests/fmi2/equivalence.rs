@@ -4,6 +4,7 @@
 
 use crate::common::*;
 use fmi::fmi2::instance::{CoSimulation, Common};
+use inscoast::math;
 use inscoast::sim::Simulation;
 use model_description::{Causality, Inputs, Parameters, VARIABLES};
 
@@ -103,9 +104,9 @@ fn inputs_and_a_moving_truth_go_through_unchanged() {
     for k in 0..300 {
         let t = k as f64 * 0.01;
         let u = [
-            0.3 * t.sin(),
+            0.3 * math::sin(t),
             -0.2,
-            -9.80665 + 0.1 * t.cos(),
+            -9.80665 + 0.1 * math::cos(t),
             0.5,
             -0.3 * t,
             2.0,

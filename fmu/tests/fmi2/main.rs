@@ -3,7 +3,8 @@
 //! `Instance` where a property is checked on many inputs. One module per concern.
 //!
 //! They share one process: the log collector keys messages by instance name, and every test
-//! uses names of its own; no test sets environment variables or relies on running alone.
+//! uses names of its own; no test sets environment variables or relies on running alone
+//! (`cpu_variants` sets them only for child processes of its own).
 
 // Calls the FMU through its C API.
 #![allow(unsafe_code)]
@@ -13,6 +14,7 @@ mod common;
 mod accepted_box;
 mod bad_input;
 mod concurrency;
+mod cpu_variants;
 mod equivalence;
 mod exports;
 mod random_calls;

@@ -8,6 +8,7 @@ use crate::design::{
 use crate::study;
 use anyhow::{Result, anyhow};
 use inscoast::imu_spec::PRESETS;
+use inscoast::math;
 use inscoast::{ModelConfig, Parameters};
 use std::fmt::Write as _;
 use std::sync::Arc;
@@ -86,7 +87,7 @@ pub fn three_significant_digits(x: f64) -> String {
     if x == 0.0 {
         return "0".into();
     }
-    let d = (2 - x.abs().log10().floor() as i32).max(0) as usize;
+    let d = (2 - math::log10(x.abs()).floor() as i32).max(0) as usize;
     format!("{x:.d$}")
 }
 

@@ -7,6 +7,7 @@ use anyhow::{Context as _, Result};
 use inscoast::imu_spec::{
     self, BiasConvention, PRESETS, Preset, Processes, Provenance, gm_peak, preset, preset_names,
 };
+use inscoast::math;
 use inscoast::{ModelConfig, Parameters};
 use std::fmt::Write as _;
 
@@ -251,7 +252,7 @@ pub fn allan_data() -> Result<Vec<AllanData>> {
                     let n = 100_000;
                     let ys: Vec<Vec<f64>> = (0..4).map(|r| series(&cfg, gyro, r, n)).collect();
                     for i in 0..=30 {
-                        let m = 10f64.powf(i as f64 * 0.1).round() as usize;
+                        let m = math::pow(10f64, i as f64 * 0.1).round() as usize;
                         if m > n / 20 {
                             break;
                         }
@@ -270,7 +271,7 @@ pub fn allan_data() -> Result<Vec<AllanData>> {
                 let hi = simulated.last().map(|x| x.0).unwrap_or(1e4);
                 let model = (0..=200)
                     .map(|i| {
-                        let t = lo * (hi / lo).powf(i as f64 / 200.0);
+                        let t = lo * math::pow(hi / lo, i as f64 / 200.0);
                         (t, proc_.allan_deviation(t) * scale)
                     })
                     .collect();

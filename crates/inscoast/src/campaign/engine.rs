@@ -3,6 +3,7 @@
 //! makes the numbers independent of thread count, layout and how the runs were split.
 
 use super::*;
+use crate::math;
 use simba::simd::{SimdBool, SimdPartialOrd, SimdValue};
 
 /// The live state of one chunk's runs: its batches of `N` lanes, their trackers and the
@@ -270,7 +271,8 @@ impl Engine<'_> {
                             }
                         };
                         let (n, ea, d) = (n[i], ea[i], d[i]);
-                        lane.horizontal.check(m2h[i], || n.hypot(ea), &mut hit);
+                        lane.horizontal
+                            .check(m2h[i], || math::hypot(n, ea), &mut hit);
                         lane.vertical.check(m2v[i], || d.abs(), &mut hit);
                     }
                     next_h = next_l2_lanes::<N>(trackers, |t| &t.horizontal);
@@ -284,7 +286,7 @@ impl Engine<'_> {
                 }
                 for lane in trackers.iter_mut() {
                     let e = lane.e;
-                    let h = e[0].hypot(e[1]);
+                    let h = math::hypot(e[0], e[1]);
                     let v = e[2].abs();
                     let mut x = [0.0; PADDED];
                     x[Component::North as usize] = e[0];

@@ -4,6 +4,7 @@
 
 use super::*;
 use crate::earth::LaneF64;
+use crate::math;
 
 /// Position error (m) N/E/D of the INS against the truth, bit-identical to
 /// [`Run::errors`]`().pos_ned_m`, with the truth's radii computed once when it is stationary.
@@ -28,14 +29,14 @@ pub(crate) struct TruthScales<T = f64> {
 impl TruthScales {
     #[inline]
     pub(crate) fn of(t: &NavState) -> Self {
-        let s = t.lat_rad.sin();
+        let s = math::sin(t.lat_rad);
         Self {
             lat: t.lat_rad,
             lon: t.lon_rad,
             h: t.height_m,
             rn_h: meridian_radius_m(s) + t.height_m,
             re_h: transverse_radius_m(s) + t.height_m,
-            cos_lat: t.lat_rad.cos(),
+            cos_lat: math::cos(t.lat_rad),
         }
     }
 

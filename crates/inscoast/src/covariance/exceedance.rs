@@ -10,15 +10,11 @@
 //! split where the integrand changes scale (the peak of φ and its ±σ₁ multiples, the edge
 //! s = |m₂| of the inner factor). Degenerate σ₂ = 0 and σ₁ = σ₂ = 0 are done exactly.
 
+use crate::math;
 use nalgebra::{Matrix2, Vector2};
-use statrs::function::erf::erfc;
-use std::f64::consts::{FRAC_1_SQRT_2, FRAC_PI_2, PI};
+use std::f64::consts::{FRAC_PI_2, PI};
 
-/// Standard normal cdf Φ(z), accurate in both tails.
-#[inline]
-pub(crate) fn norm_cdf(z: f64) -> f64 {
-    0.5 * erfc(-z * FRAC_1_SQRT_2)
-}
+pub(crate) use crate::math::norm_cdf;
 
 /// P(|x| > `radius_m`) for a 2-D Gaussian with `mean` and covariance `cov` (m, m²).
 ///
@@ -34,7 +30,7 @@ pub fn prob_outside_circle(mean: Vector2<f64>, cov: Matrix2<f64>, radius_m: f64)
         return 1.0;
     }
     let (a, b, c) = (cov[(0, 0)], 0.5 * (cov[(0, 1)] + cov[(1, 0)]), cov[(1, 1)]);
-    let l1 = 0.5 * (a + c) + (0.5 * (a - c)).hypot(b);
+    let l1 = 0.5 * (a + c) + math::hypot(0.5 * (a - c), b);
     // The small eigenvalue from the determinant: no cancellation when Σ is nearly singular.
     let det = a * c - b * b;
     let l2 = if l1 > 0.0 { det / l1 } else { 0.0 };
@@ -44,8 +40,8 @@ pub fn prob_outside_circle(mean: Vector2<f64>, cov: Matrix2<f64>, radius_m: f64)
     }
     let (s1, s2) = (l1.sqrt(), l2.max(0.0).sqrt());
     // Major axis direction.
-    let theta = 0.5 * (2.0 * b).atan2(a - c);
-    let (sn, cs) = theta.sin_cos();
+    let theta = 0.5 * math::atan2(2.0 * b, a - c);
+    let (sn, cs) = math::sin_cos(theta);
     let m1 = cs * mean.x + sn * mean.y;
     let m2 = -sn * mean.x + cs * mean.y;
     outside_principal(m1, s1, m2, s2, radius_m)
@@ -55,7 +51,7 @@ pub fn prob_outside_circle(mean: Vector2<f64>, cov: Matrix2<f64>, radius_m: f64)
 fn outside_principal(m1: f64, s1: f64, m2: f64, s2: f64, l: f64) -> f64 {
     if s1 == 0.0 {
         // Point mass.
-        return if m1.hypot(m2) > l { 1.0 } else { 0.0 };
+        return if math::hypot(m1, m2) > l { 1.0 } else { 0.0 };
     }
     // P(|x₁| > w) for the 1-D Gaussian of the major axis.
     let tails = |w: f64| norm_cdf((-w - m1) / s1) + norm_cdf((m1 - w) / s1);
@@ -74,11 +70,11 @@ fn outside_principal(m1: f64, s1: f64, m2: f64, s2: f64, l: f64) -> f64 {
     }
     let norm = 1.0 / (s1 * (2.0 * PI).sqrt());
     let g = |th: f64| -> f64 {
-        let (st, ct) = th.sin_cos();
+        let (st, ct) = math::sin_cos(th);
         let x = l * st;
         let s = l * ct.max(0.0);
         let z = (x - m1) / s1;
-        let dens = norm * (-0.5 * z * z).exp();
+        let dens = norm * math::exp(-0.5 * z * z);
         if dens == 0.0 {
             return 0.0;
         }
@@ -91,15 +87,15 @@ fn outside_principal(m1: f64, s1: f64, m2: f64, s2: f64, l: f64) -> f64 {
     ] {
         let x = m1 + k * s1;
         if x.abs() < l {
-            cuts.push((x / l).asin());
+            cuts.push(math::asin(x / l));
         }
     }
     if m2.abs() < l {
-        let t = (m2.abs() / l).acos();
+        let t = math::acos(m2.abs() / l);
         for d in [-3.0, 0.0, 3.0] {
             // θ where s = |m₂| ± 3σ₂, i.e. the inner factor's transition.
             let c = ((m2.abs() + d * s2) / l).clamp(-1.0, 1.0);
-            let tt = c.acos();
+            let tt = math::acos(c);
             cuts.push(tt);
             cuts.push(-tt);
         }
@@ -224,7 +220,7 @@ mod tests {
                 let l = k * sigma;
                 let cov = Matrix2::identity() * sigma * sigma;
                 let p = prob_outside_circle(Vector2::zeros(), cov, l);
-                let want = (-0.5 * k * k).exp();
+                let want = math::exp(-0.5 * k * k);
                 assert!(
                     (p - want).abs() <= 1e-9 * want,
                     "σ {sigma}, L {l}: {p} vs {want}"
@@ -306,7 +302,7 @@ mod tests {
             // The Rayleigh shortcut with the mean σ would be wrong here, and detectably so.
             if sxx != syy {
                 let s2 = 0.5 * (sxx + syy);
-                let rayleigh = (-(l * l + mean.norm_squared()) / (2.0 * s2)).exp();
+                let rayleigh = math::exp(-(l * l + mean.norm_squared()) / (2.0 * s2));
                 assert!(
                     (rayleigh - est).abs() > 5.0 * se,
                     "case {mean:?}: Rayleigh indistinguishable"
@@ -323,9 +319,9 @@ mod tests {
         let broken = {
             let norm = 1.0 / (s1 * (2.0 * PI).sqrt());
             let g = |th: f64| {
-                let (st, ct) = th.sin_cos();
+                let (st, ct) = math::sin_cos(th);
                 let z = (l * st - m1) / s1;
-                norm * (-0.5 * z * z).exp() * l * ct * norm_cdf((m2 - l * ct) / s2)
+                norm * math::exp(-0.5 * z * z) * l * ct * norm_cdf((m2 - l * ct) / s2)
             };
             norm_cdf((-l - m1) / s1)
                 + norm_cdf((m1 - l) / s1)

@@ -173,9 +173,9 @@ pub fn midpoint(a: &TruthPoint, b: &TruthPoint) -> TruthPoint {
 /// Jacobian of ε with respect to (roll, pitch, yaw) errors at attitude `q` (z-y-x):
 /// ε = dψ e_z + dθ R_z e_y + dφ R_z R_y e_x.
 fn euler_to_epsilon(q: &UnitQuaternion<f64>) -> Matrix3<f64> {
-    let (_, pitch, yaw) = q.euler_angles();
-    let rz = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
-    let ry = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), pitch);
+    let e = crate::attitude::to_euler_rad(q);
+    let rz = crate::attitude::from_euler_rad(0.0, 0.0, e.z);
+    let ry = crate::attitude::from_euler_rad(0.0, e.y, 0.0);
     Matrix3::from_columns(&[
         (rz * ry).transform_vector(&Vector3::x()),
         rz.transform_vector(&Vector3::y()),

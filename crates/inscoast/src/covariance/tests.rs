@@ -18,6 +18,7 @@
 
 use super::*;
 use crate::earth::{A_M, F as FLATTENING, G0_MPS2, M_RATIO, gravity_ellipsoid_mps2};
+use crate::math;
 use crate::run::Run;
 use crate::sim::Simulation;
 use model_description::Parameters;
@@ -97,7 +98,7 @@ fn initial_position_stays_constant_horizontally_and_grows_as_cosh_vertically() {
         let s = at(&cfg, t).position_sigma_m();
         // Latitude error → Earth-rate error → tilt: ~2e-7 m at 20 s.
         assert!(rel(s.x, 0.5) < 1e-6 && rel(s.y, 0.5) < 1e-6, "t {t}: {s:?}");
-        let d = 0.5 * (wv2.sqrt() * t).cosh();
+        let d = 0.5 * math::cosh(wv2.sqrt() * t);
         assert!(rel(s.z, d) < 1e-5, "t {t}: {} vs {d}", s.z);
     }
 }
@@ -131,7 +132,7 @@ fn short_term_laws_of_the_paper_hold_per_source() {
                 [
                     Some(sv_h * t),
                     Some(sv_h * t),
-                    Some(sv_v * (wv * t).sinh() / wv),
+                    Some(sv_v * math::sinh(wv * t) / wv),
                 ]
             }),
         ),
@@ -139,7 +140,11 @@ fn short_term_laws_of_the_paper_hold_per_source() {
             Source::AccelTurnOn,
             Box::new(move |t| {
                 let h = 0.5 * ba * t * t;
-                [Some(h), Some(h), Some(ba * ((wv * t).cosh() - 1.0) / wv2)]
+                [
+                    Some(h),
+                    Some(h),
+                    Some(ba * (math::cosh(wv * t) - 1.0) / wv2),
+                ]
             }),
         ),
         (
@@ -168,7 +173,7 @@ fn short_term_laws_of_the_paper_hold_per_source() {
             Box::new(move |t| {
                 let h = na * (t.powi(3) / 3.0).sqrt();
                 // ∫₀ᵗ (sinh(ω s)/ω)² ds.
-                let v = na * (((2.0 * wv * t).sinh() - 2.0 * wv * t) / (4.0 * wv2 * wv)).sqrt();
+                let v = na * ((math::sinh(2.0 * wv * t) - 2.0 * wv * t) / (4.0 * wv2 * wv)).sqrt();
                 [Some(h), Some(h), Some(v)]
             }),
         ),
@@ -245,13 +250,13 @@ fn double_integral(t: f64, n: usize, k: impl Fn(f64) -> f64, r: impl Fn(f64, f64
 
 /// Autocovariance of a Gauss–Markov process of density q, time constant τ, started at 0.
 fn gm_autocovariance(q2: f64, tau: f64) -> impl Fn(f64, f64) -> f64 {
-    move |s1, s2| 0.5 * q2 * tau * ((-(s1 - s2).abs() / tau).exp() - (-(s1 + s2) / tau).exp())
+    move |s1, s2| 0.5 * q2 * tau * (math::exp(-(s1 - s2).abs() / tau) - math::exp(-(s1 + s2) / tau))
 }
 
 /// Exact σ_r²(t) of r'' = b, ḃ = −b/τ + w (density q), b(0) = r(0) = r'(0) = 0.
 fn accel_gm_variance(q2: f64, tau: f64, t: f64) -> f64 {
-    let e1 = (-t / tau).exp();
-    let e2 = (-2.0 * t / tau).exp();
+    let e1 = math::exp(-t / tau);
+    let e2 = math::exp(-2.0 * t / tau);
     q2 * (tau.powi(2) * t.powi(3) / 3.0 - tau.powi(3) * t * t
         + tau.powi(4) * t
         + 0.5 * tau.powi(5) * (1.0 - e2)
@@ -305,7 +310,7 @@ fn gauss_markov_steady_start_and_infinite_tau() {
     let tau = steady.accel.gm_tau_s;
     let ss2 = steady.accel.gm_steady_sigma.powi(2);
     for t in TIMES {
-        let kt = tau * t + tau * tau * (-t / tau).exp_m1();
+        let kt = tau * t + tau * tau * math::expm1(-t / tau);
         let extra = at(&steady, t).cov[(0, 0)] - at(&zero, t).cov[(0, 0)];
         assert!(
             rel(extra, ss2 * kt * kt) < 1e-3,
@@ -348,19 +353,19 @@ fn schuler_forms_hold_exactly_on_the_equator_over_one_hour() {
     let cases: [(Source, Law1D); 4] = [
         (
             Source::InitVelocity,
-            Box::new(move |t| sv * (w * t).sin() / w),
+            Box::new(move |t| sv * math::sin(w * t) / w),
         ),
         (
             Source::InitAttitude,
-            Box::new(move |t| g * roll * (1.0 - (w * t).cos()) / (w * w)),
+            Box::new(move |t| g * roll * (1.0 - math::cos(w * t)) / (w * w)),
         ),
         (
             Source::AccelTurnOn,
-            Box::new(move |t| 1e-4 * G0_MPS2 * (1.0 - (w * t).cos()) / (w * w)),
+            Box::new(move |t| 1e-4 * G0_MPS2 * (1.0 - math::cos(w * t)) / (w * w)),
         ),
         (
             Source::GyroTurnOn,
-            Box::new(move |t| r * 1e-5f64.to_radians() * (t - (w * t).sin() / w)),
+            Box::new(move |t| r * 1e-5f64.to_radians() * (t - math::sin(w * t) / w)),
         ),
     ];
     let no_coriolis = Terms {
@@ -418,11 +423,11 @@ fn schuler_forms_hold_for_the_horizontal_magnitude_at_the_study_site_over_one_ho
     let cases: [(Source, Law1D); 2] = [
         (
             Source::InitAttitude,
-            Box::new(move |t| g * pitch * (1.0 - (w * t).cos()) / (w * w)),
+            Box::new(move |t| g * pitch * (1.0 - math::cos(w * t)) / (w * w)),
         ),
         (
             Source::GyroTurnOn,
-            Box::new(move |t| r * 1e-5f64.to_radians() * (t - (w * t).sin() / w)),
+            Box::new(move |t| r * 1e-5f64.to_radians() * (t - math::sin(w * t) / w)),
         ),
     ];
     for (source, law) in cases {
@@ -459,7 +464,7 @@ fn schuler_forms_hold_for_the_horizontal_magnitude_at_the_study_site_over_one_ho
     c.s.p[(V + 1, V + 1)] = 0.0;
     for (i, &t) in times.iter().enumerate() {
         c.advance_invariant(t - if i == 0 { 0.0 } else { times[i - 1] });
-        let want = (pv.init_vel_sigma_h_mps * (w * t).sin() / w).abs();
+        let want = (pv.init_vel_sigma_h_mps * math::sin(w * t) / w).abs();
         let amplitude = pv.init_vel_sigma_h_mps / w;
         let h = c.nav_moments().horizontal_rms_m();
         assert!(
@@ -548,7 +553,7 @@ fn the_transition_matrix_follows_the_nonlinear_model_for_initial_errors_over_one
             c.s.mean.fixed_rows_mut::<3>(V).copy_from(&e0.vel_ned_mps);
             c.s.mean
                 .fixed_rows_mut::<3>(E)
-                .copy_from(&q_err.scaled_axis());
+                .copy_from(&crate::attitude::scaled_axis_rad(&q_err));
             run.step_n((t / cfg.dt_s).round() as u64);
             if trajectory == 0 {
                 c.advance_invariant(t);
@@ -833,7 +838,7 @@ fn non_level_attitude_maps_euler_errors_into_epsilon() {
     let r = 0.1f64.to_radians();
     let h = 40f64.to_radians();
     assert!(
-        rel(s.x, r * h.cos()) < 1e-12 && rel(s.y, r * h.sin()) < 1e-12,
+        rel(s.x, r * math::cos(h)) < 1e-12 && rel(s.y, r * math::sin(h)) < 1e-12,
         "{s:?}"
     );
 }
@@ -861,7 +866,8 @@ fn the_nonlinear_check_rejects_plausible_derivation_mistakes() {
     let q_err = run.ins().q_nb * run.truth().state().q_nb.inverse();
     let mut x0 = DVector::zeros(NAV_STATES);
     x0.fixed_rows_mut::<3>(V).copy_from(&e0.vel_ned_mps);
-    x0.fixed_rows_mut::<3>(E).copy_from(&q_err.scaled_axis());
+    x0.fixed_rows_mut::<3>(E)
+        .copy_from(&crate::attitude::scaled_axis_rad(&q_err));
     run.step_n((t / cfg.dt_s).round() as u64);
     let nl = run.errors().pos_ned_m.fixed_rows::<2>(0).into_owned();
     let c = Companion::new(&cfg, SourceSet::NONE);

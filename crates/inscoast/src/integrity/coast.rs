@@ -4,6 +4,7 @@
 
 use super::estimate::Estimate;
 use crate::campaign::Axis;
+use crate::math;
 use serde::{Deserialize, Serialize};
 
 /// The coast time at an integrity risk: the longest time at which P_by(L, t) ≤ `risk`.
@@ -37,7 +38,7 @@ fn crossing_time(t: &[f64], p: &[f64], risk: f64, late: bool) -> Option<f64> {
     if p0 <= 0.0 {
         return Some(if late { t[j] } else { t[j - 1] });
     }
-    let f = (risk.ln() - p0.ln()) / (p1.ln() - p0.ln());
+    let f = (math::log(risk) - math::log(p0)) / (math::log(p1) - math::log(p0));
     Some(t[j - 1] + f.clamp(0.0, 1.0) * (t[j] - t[j - 1]))
 }
 

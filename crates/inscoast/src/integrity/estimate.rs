@@ -17,6 +17,7 @@
 use super::proposal::Proposal;
 use crate::campaign::{Axis, CHUNK_RUNS, TruthScales, samples_in};
 use crate::config::{ModelConfig, Trajectory};
+use crate::math;
 use crate::rng::Streams;
 use crate::run::{Run, RunBatch};
 use crate::simd::{Kernel, LaneCount, SimdPath, SupportedLanes, dispatch};
@@ -348,7 +349,9 @@ impl ExceedanceRunner<'_> {
                     let h2 = e[0] * e[0] + e[1] * e[1];
                     for (li, &(l, l2, axis)) in sq.iter().enumerate() {
                         let over = match axis {
-                            Axis::Horizontal => h2 > l2 * (1.0 - 1e-12) && e[0].hypot(e[1]) > l,
+                            Axis::Horizontal => {
+                                h2 > l2 * (1.0 - 1e-12) && math::hypot(e[0], e[1]) > l
+                            }
                             Axis::Vertical => e[2].abs() > l,
                         };
                         if over {

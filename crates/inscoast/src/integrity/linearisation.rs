@@ -16,6 +16,7 @@
 
 use crate::campaign::Axis;
 use crate::config::ModelConfig;
+use crate::math;
 use crate::rng::{Streams, Tilt};
 use crate::run::Run;
 use crate::source::{N_SOURCES, Source};
@@ -176,9 +177,9 @@ impl Linearisation {
             // the tail is).
             Axis::Horizontal => {
                 let (a, b, c) = (g[0], g[1], g[3]);
-                let l1 = 0.5 * (a + c) + (0.5 * (a - c)).hypot(b);
-                let th = 0.5 * (2.0 * b).atan2(a - c);
-                let um = (th.cos() * m[0] + th.sin() * m[1]).abs();
+                let l1 = 0.5 * (a + c) + math::hypot(0.5 * (a - c), b);
+                let th = 0.5 * math::atan2(2.0 * b, a - c);
+                let um = (math::cos(th) * m[0] + math::sin(th) * m[1]).abs();
                 if l1 > 0.0 {
                     (limit_m - um) / l1.sqrt()
                 } else {

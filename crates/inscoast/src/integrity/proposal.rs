@@ -15,14 +15,12 @@
 
 use super::linearisation::Linearisation;
 use crate::campaign::Axis;
+use crate::math;
 use crate::source::N_SOURCES;
 use model_description::ValueError;
-use statrs::function::erf::erfc;
 
 /// Standard normal upper tail Φ(−β).
-pub(crate) fn upper_tail(beta: f64) -> f64 {
-    0.5 * erfc(beta * std::f64::consts::FRAC_1_SQRT_2)
-}
+pub(crate) use crate::math::norm_sf as upper_tail;
 
 /// One mixture component: the design-point shift for direction `u` at crossing time `m`.
 #[derive(Debug, Clone, Copy)]
@@ -113,7 +111,7 @@ impl Proposal {
             Axis::Horizontal => (0..opt.directions)
                 .map(|j| {
                     let th = std::f64::consts::TAU * j as f64 / opt.directions as f64;
-                    [th.cos(), th.sin()]
+                    [math::cos(th), math::sin(th)]
                 })
                 .collect(),
             Axis::Vertical => vec![[1.0, 0.0], [-1.0, 0.0]],
@@ -170,7 +168,7 @@ impl Proposal {
             for (mut comp, p) in comps {
                 let w = share * p / total;
                 if w > 0.0 {
-                    comp.ln_w = w.ln();
+                    comp.ln_w = math::log(w);
                     components.push(comp);
                 }
             }
@@ -184,7 +182,7 @@ impl Proposal {
         let cumulative = components
             .iter()
             .map(|c| {
-                acc += c.ln_w.exp();
+                acc += math::exp(c.ln_w);
                 acc
             })
             .collect();

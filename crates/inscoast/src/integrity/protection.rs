@@ -31,27 +31,29 @@
 use crate::config::ModelConfig;
 use crate::covariance::predict;
 use crate::earth::G0_MPS2;
+use crate::math;
 use crate::source::SourceSet;
 use model_description::ValueError;
 use nalgebra::Matrix2;
 use serde::{Deserialize, Serialize};
-use statrs::function::erf::erfc_inv;
 
 /// K_H = √(−2 ln r) for integrity risk r in (0, 1).
 pub fn k_horizontal(risk: f64) -> f64 {
-    (-2.0 * risk.ln()).sqrt()
+    (-2.0 * math::log(risk)).sqrt()
 }
 
 /// K_V = Φ⁻¹(1 − r/2) for integrity risk r in (0, 1).
 pub fn k_vertical(risk: f64) -> f64 {
-    std::f64::consts::SQRT_2 * erfc_inv(risk)
+    std::f64::consts::SQRT_2 * math::erfc_inv(risk)
 }
 
 /// The semi-major axis (m) of the 1σ ellipse of a horizontal covariance (m²), DO-229 J.1.
 pub fn d_major(cov: &Matrix2<f64>) -> f64 {
     let (n, e) = (cov[(0, 0)], cov[(1, 1)]);
     let ne = 0.5 * (cov[(0, 1)] + cov[(1, 0)]);
-    (0.5 * (n + e) + (0.5 * (n - e)).hypot(ne)).max(0.0).sqrt()
+    (0.5 * (n + e) + math::hypot(0.5 * (n - e), ne))
+        .max(0.0)
+        .sqrt()
 }
 
 /// Checks an integrity risk.
@@ -138,8 +140,8 @@ pub fn second_order_down_bound_m(
     let mut ln_moment = 0.0; // ln E[(χ²₂)^p] = p ln 2 + ln p!
     for p in 1..=400u32 {
         let pf = f64::from(p);
-        ln_moment += std::f64::consts::LN_2 + pf.ln();
-        let norm_z = (ln_moment / pf).exp();
+        ln_moment += std::f64::consts::LN_2 + math::log(pf);
+        let norm_z = math::exp(ln_moment / pf);
         let f = |&(s, mu, lam): &(f64, f64, f64)| {
             (time_s - s) * 0.5 * G0_MPS2 * (mu + (lam * norm_z).sqrt()).powi(2)
         };
@@ -148,7 +150,7 @@ pub fn second_order_down_bound_m(
         let first = (0.0, tilt[0].1, tilt[0].2);
         let mut q = 0.5 * (f(&first) + f(tilt.last().expect("grid")));
         q += tilt[..tilt.len() - 1].iter().map(f).sum::<f64>();
-        let b = q * h * (-rho.ln() / pf).exp();
+        let b = q * h * math::exp(-math::log(rho) / pf);
         best = best.min(b);
     }
     Ok(best)
@@ -229,7 +231,7 @@ mod tests {
         assert!((k_horizontal(1e-7) - 5.678).abs() < 1e-3);
         assert!((k_horizontal(1e-9) - 6.438).abs() < 1e-3);
         // The circular tail at K_H is the risk exactly.
-        assert!(((-0.5 * k_horizontal(3e-8).powi(2)).exp() / 3e-8 - 1.0).abs() < 1e-12);
+        assert!((math::exp(-0.5 * k_horizontal(3e-8).powi(2)) / 3e-8 - 1.0).abs() < 1e-12);
     }
 
     #[test]

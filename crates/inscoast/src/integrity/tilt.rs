@@ -11,6 +11,7 @@
 //! model consumed.
 
 use super::proposal::Proposal;
+use crate::math;
 use crate::rng::{Tilt, stream_key};
 use crate::source::{N_SOURCES, Source};
 use rand::{Rng, SeedableRng};
@@ -124,15 +125,15 @@ impl IsTilt {
         let p = &*self.prop;
         let q = p.q;
         let mut terms: Vec<f64> = Vec::with_capacity(p.components.len() + 1);
-        terms.push(p.defensive.ln());
+        terms.push(math::log(p.defensive));
         for c in &p.components {
             let s = &self.sums[c.m * q..];
             let us = c.u[0] * s[0] + if q == 2 { c.u[1] * s[1] } else { 0.0 };
             terms.push(c.ln_w + c.k * us - c.half_norm2);
         }
         let top = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let lse = top + terms.iter().map(|t| (t - top).exp()).sum::<f64>().ln();
-        (-lse).exp()
+        let lse = top + math::log(terms.iter().map(|t| math::exp(t - top)).sum::<f64>());
+        math::exp(-lse)
     }
 
     /// Whether this run drew from a shifted component.
@@ -250,7 +251,7 @@ mod tests {
                     + comps
                         .iter()
                         .enumerate()
-                        .map(|(ci, c)| (c.ln_w + dot[ci] - 0.5 * norm2[ci]).exp())
+                        .map(|(ci, c)| math::exp(c.ln_w + dot[ci] - 0.5 * norm2[ci]))
                         .sum::<f64>();
                 let brute = 1.0 / q_over_p;
                 let w = rec.inner.weight();

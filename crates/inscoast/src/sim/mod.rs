@@ -25,6 +25,7 @@ use crate::config::{ConfigError, ModelConfig, Trajectory};
 use crate::covariance::{Companion, HORIZON_S, TruthPoint};
 use crate::earth::{meridian_radius_m, transverse_radius_m};
 use crate::integrity::protection;
+use crate::math;
 use crate::mechanization::ImuSample;
 use crate::run::{NavErrors, Run};
 use crate::source::SourceSet;
@@ -288,7 +289,7 @@ impl Simulation {
             crate::truth::Truth::Stationary { .. } => -here.gravity_ned_mps2,
             crate::truth::Truth::Turn { turn, .. } => {
                 // f = v̇ + (2 ω_ie + ω_en) × v − g, as the turn's generator makes it.
-                let (s, c) = (turn.heading0_rad + turn.rate_rps * turn.time_s).sin_cos();
+                let (s, c) = math::sin_cos(turn.heading0_rad + turn.rate_rps * turn.time_s);
                 let v = turn.velocity_ned_mps(turn.time_s);
                 let rate = 2.0 * here.earth_rate_ned_rps + here.transport_rate(&v);
                 Vector3::new(-s, c, 0.0) * (turn.speed_mps * turn.rate_rps) + rate.cross(&v)
@@ -327,13 +328,13 @@ impl Simulation {
             approx > self.hal_m
         } else {
             let pos = self.position_error_m();
-            pos.x.hypot(pos.y) > self.hal_m
+            math::hypot(pos.x, pos.y) > self.hal_m
         };
     }
 
     /// Latches the alert flags for the position error `pos` (N, E, D, m) of this sample.
     fn update_latches(&mut self, pos: &Vector3<f64>) {
-        self.hal_exceeded |= pos.x.hypot(pos.y) > self.hal_m;
+        self.hal_exceeded |= math::hypot(pos.x, pos.y) > self.hal_m;
         self.val_exceeded |= pos.z.abs() > self.val_m;
     }
 

@@ -6,6 +6,7 @@
 //! merged. A merge is exact in real arithmetic but not in floating point: callers that need
 //! thread-count independence merge fixed chunks in a fixed order.
 
+use crate::math;
 use serde::{Deserialize, Serialize};
 use statrs::distribution::{ChiSquared, ContinuousCDF, StudentsT};
 
@@ -204,7 +205,7 @@ impl Moments {
     /// Skewness from biased moments, m3 / m2^1.5 (as in Jarque–Bera).
     pub fn skewness(&self) -> f64 {
         let n = self.n as f64;
-        (self.m3 / n) / (self.m2 / n).powf(1.5)
+        (self.m3 / n) / math::pow(self.m2 / n, 1.5)
     }
 
     /// Kurtosis (not excess) from biased moments, m4 / m2².
@@ -240,8 +241,13 @@ impl JarqueBera {
     }
 }
 
-/// χ²(k) upper-tail probability, from statrs.
+/// χ²(k) upper-tail probability. For k = 2 (the Jarque–Bera tests) its closed form
+/// e^(−x/2): exact in the far tail, where 1 − cdf cancels, and the same bits on every CPU;
+/// otherwise from statrs.
 pub fn chi2_sf(x: f64, k: f64) -> f64 {
+    if k == 2.0 && x >= 0.0 {
+        return math::exp(-0.5 * x);
+    }
     match ChiSquared::new(k) {
         Ok(d) => 1.0 - d.cdf(x),
         Err(_) => f64::NAN,
@@ -320,13 +326,13 @@ mod tests {
             .map(|i| {
                 let t = i as f64;
                 [
-                    (t * 0.37).sin() * 1e3,
+                    math::sin(t * 0.37) * 1e3,
                     1e-9 * t * t - 0.5,
                     match i {
                         7 => f64::NAN,
                         11 => f64::INFINITY,
                         13 => f64::NEG_INFINITY,
-                        _ => (t * 1.7).cos().exp(),
+                        _ => math::exp(math::cos(t * 1.7)),
                     },
                 ]
             })
@@ -380,7 +386,7 @@ mod tests {
     fn jb_p_value_is_the_chi2_2_tail() {
         // For χ²(2), P(X > x) = exp(−x/2); the study's critical value at 5 % is 5.991.
         assert!((chi2_sf(5.991, 2.0) - 0.05).abs() < 1e-4);
-        assert!((chi2_sf(3.0, 2.0) - (-1.5f64).exp()).abs() < 1e-12);
+        assert!((chi2_sf(3.0, 2.0) - math::exp(-1.5f64)).abs() < 1e-12);
         // A two-point sample has S = 0, K = 1: JB = n/6 · 1 = n/6.
         let xs: Vec<f64> = (0..600)
             .map(|i| if i % 2 == 0 { 1.0 } else { -1.0 })

@@ -6,6 +6,7 @@
 use super::{IntegrityDoc, Z95};
 use crate::figures::drawing;
 use anyhow::Result;
+use inscoast::math;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -28,7 +29,7 @@ fn p_tick(x: &f64) -> String {
     if *x >= 0.999 {
         "1".into()
     } else {
-        format!("1e{}", x.log10().round())
+        format!("1e{}", math::log10(*x).round())
     }
 }
 

@@ -3,6 +3,7 @@
 
 use super::doc::{EstimateRow, IntegrityDoc, RunRecord};
 use inscoast::ModelConfig;
+use inscoast::math;
 use std::fmt::Write as _;
 
 pub(super) fn coast_time_text(t: Option<f64>, t_end: f64) -> String {
@@ -19,7 +20,7 @@ pub fn markdown_table(doc: &IntegrityDoc) -> String {
     risks.dedup();
     let mut o = String::from("| horizontal alert limit |");
     for r in &risks {
-        let round = 10f64.powf(r.log10().round());
+        let round = math::pow(10f64, math::log10(*r).round());
         if (r / round - 1.0).abs() < 1e-9 {
             let _ = write!(o, " risk {r:.0e} |");
         } else {

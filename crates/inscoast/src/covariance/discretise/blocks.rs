@@ -20,6 +20,7 @@
 //! other shape, an A that would need halving, or a series not settled within [`K_MAX`]
 //! powers goes the general way.
 
+use crate::math;
 use std::cell::RefCell;
 use std::rc::Rc;
 
@@ -230,7 +231,7 @@ pub(super) fn discretise(
         qd.view_mut((0, m + jj), (m, 1)).copy_from(&qnb[jj]);
         qd.view_mut((m + jj, 0), (1, m))
             .copy_from(&qnb[jj].transpose());
-        phi[(m + jj, m + jj)] = (d[jj] * h).exp();
+        phi[(m + jj, m + jj)] = math::exp(d[jj] * h);
         qd[(m + jj, m + jj)] = q[jj] * h * phi1(2.0 * d[jj] * h);
     }
     symmetrise(&mut qd);
