@@ -18,7 +18,7 @@ pub struct ReproduceArgs {
     /// Monte Carlo runs per scenario (the study: 1000).
     #[arg(long, default_value_t = study::RUNS, value_name = "N", value_parser = runs_parser, allow_negative_numbers = true)]
     pub runs: u64,
-    /// Directory for summary.json, timeseries_<scenario>.csv and the figures (created if
+    /// Directory for summary.json, `timeseries_<scenario>.csv` and the figures (created if
     /// missing; its parent must exist). Without it only the tables are printed.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,

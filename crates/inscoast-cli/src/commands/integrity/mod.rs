@@ -7,7 +7,7 @@
 //! - [`args`]: the command line and the [`Settings`] the results depend on;
 //! - [`plan`]: the run sets those settings give, before any run;
 //! - [`doc`]: `integrity.json` from the run sets;
-//! - [`report`]: the printed text;
+//! - [`report`](mod@report): the printed text;
 //! - [`figures`]: the two figures;
 //! - [`split`]: one command spread over machines (`--run-range`/`--partial`, `--merge`).
 //!
