@@ -132,6 +132,75 @@ struct ZigTables {
     /// The density at the layer edges, exp(−x_i²/2), for the wedge test.
     f: [f64; 257],
     pairs: [[f64; 2]; 256],
+    /// Per layer, linear bounds of the density that settle most wedge tests without `exp`.
+    squeeze: [Squeeze; 256],
+}
+
+/// Linear bounds of φ(t) = exp(−t²/2) over one layer's wedge, t ∈ [x_{i+1}, x_i]: the chord
+/// through the layer's corners and the tangent at the layer's middle. Where φ is convex
+/// (t ≥ 1) the chord lies above it and the tangent below; where it is concave (t ≤ 1), the
+/// other way round. A wedge point (t, y) is accepted when y < φ(t): below the lower bound it
+/// is accepted, above the upper bound rejected, each with a relative margin of 1e-12 (the
+/// bounds' own rounding and `exp`'s are below 1e-15), so the decision is always the exact
+/// test's; only points between the bounds, a few percent, need `exp`. This matters because
+/// `libm`'s exp is a long dependency chain with a division, and the branch on its result
+/// mispredicts.
+#[derive(Debug, Clone, Copy, Default)]
+struct Squeeze {
+    /// +1 convex, −1 concave, 0 neither (the layer holding the inflection t = 1, and the
+    /// tail's base layer): always the exact test.
+    curvature: i8,
+    x_lo: f64,
+    f_hi: f64,
+    chord_slope: f64,
+    mid: f64,
+    f_mid: f64,
+    tangent_slope: f64,
+}
+
+impl Squeeze {
+    const MARGIN: f64 = 1e-12;
+
+    fn of_layer(x_hi: f64, x_lo: f64) -> Self {
+        let phi = |t: f64| math::exp(-t * t / 2.0);
+        let mid = 0.5 * (x_hi + x_lo);
+        let curvature = if x_lo >= 1.0 {
+            1
+        } else if x_hi <= 1.0 {
+            -1
+        } else {
+            0
+        };
+        Self {
+            curvature,
+            x_lo,
+            f_hi: phi(x_lo),
+            chord_slope: (phi(x_hi) - phi(x_lo)) / (x_hi - x_lo),
+            mid,
+            f_mid: phi(mid),
+            tangent_slope: -mid * phi(mid),
+        }
+    }
+
+    /// `Some(accepted)` where the bounds decide the wedge test of (t, y), `None` where only
+    /// `exp` can.
+    #[inline]
+    fn decide(&self, t: f64, y: f64) -> Option<bool> {
+        let chord = self.f_hi + self.chord_slope * (t - self.x_lo);
+        let tangent = self.f_mid + self.tangent_slope * (t - self.mid);
+        let (lower, upper) = match self.curvature {
+            1 => (tangent, chord),
+            -1 => (chord, tangent),
+            _ => return None,
+        };
+        if y < lower * (1.0 - Self::MARGIN) {
+            Some(true)
+        } else if y > upper * (1.0 + Self::MARGIN) {
+            Some(false)
+        } else {
+            None
+        }
+    }
 }
 
 fn zig_tables() -> &'static ZigTables {
@@ -142,6 +211,13 @@ fn zig_tables() -> &'static ZigTables {
             x,
             f: x.map(|xi| math::exp(-xi * xi / 2.0)),
             pairs: std::array::from_fn(|i| [x[i], x[i + 1]]),
+            squeeze: std::array::from_fn(|i| {
+                if i == 0 {
+                    Squeeze::default()
+                } else {
+                    Squeeze::of_layer(x[i], x[i + 1])
+                }
+            }),
         }
     })
 }
@@ -174,8 +250,12 @@ fn zignor<R: Rng>(rng: &mut R, tabs: &ZigTables) -> f64 {
             }
             return if u < 0.0 { tx - r } else { r - tx };
         }
-        if f_tab[i + 1] + (f_tab[i] - f_tab[i + 1]) * rng.random::<f64>() < math::exp(-x * x / 2.0)
-        {
+        let y = f_tab[i + 1] + (f_tab[i] - f_tab[i + 1]) * rng.random::<f64>();
+        let accepted = match tabs.squeeze[i].decide(x.abs(), y) {
+            Some(a) => a,
+            None => y < math::exp(-x * x / 2.0),
+        };
+        if accepted {
             return x;
         }
     }
@@ -547,6 +627,39 @@ mod tests {
         // Doornik's 256-layer table: x₁ = R = 3.654152885361009, x₂₅₆ = 0, decreasing.
         assert_eq!(x[1], 3.654_152_885_361_009);
         assert!(x.windows(2).all(|w| w[0] > w[1]));
+    }
+
+    /// The squeeze never decides a wedge test otherwise than `exp` does: every layer, points
+    /// spread over the wedge and points crowding the curve within a few ulps on either side
+    /// (where the bounds must defer). It also settles most tests, or it would not pay.
+    #[test]
+    fn the_squeeze_decides_as_the_exact_wedge_test() {
+        let tabs = zig_tables();
+        let mut rng = SplitMix64::from_key(99);
+        let (mut total, mut spread_decided) = (0u64, 0u64);
+        for i in 1..256 {
+            let (x_hi, x_lo) = (tabs.x[i], tabs.x[i + 1]);
+            for _ in 0..4000 {
+                let t = x_lo + (x_hi - x_lo) * rng.random::<f64>();
+                let e = math::exp(-t * t / 2.0);
+                let spread = tabs.f[i + 1] + (tabs.f[i] - tabs.f[i + 1]) * rng.random::<f64>();
+                let ulps = rng.random_range(-8i64..=8);
+                let near = f64::from_bits((e.to_bits() as i64 + ulps) as u64);
+                for (k, y) in [spread, near, e].into_iter().enumerate() {
+                    total += 1;
+                    if let Some(a) = tabs.squeeze[i].decide(t, y) {
+                        spread_decided += (k == 0) as u64;
+                        assert_eq!(a, y < e, "layer {i}, t = {t}, y = {y}, exp = {e}");
+                    }
+                }
+            }
+        }
+        // A third of the points sit on the curve and a third within 8 ulps of it, where the
+        // bounds must defer; of the third spread over the wedges, 99 % are settled here.
+        assert!(
+            spread_decided as f64 > 0.95 * (total / 3) as f64,
+            "{spread_decided} of {total}"
+        );
     }
 
     /// `ours` is `rand_distr`'s draw `want`: the same bits, but in the tail (|z| > R), whose
