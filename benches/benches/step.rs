@@ -1,11 +1,16 @@
 //! Cost of one IMU sample of a full run: truth + INS mechanization + error sources.
 //! `cargo bench -p inscoast-benches --bench step`. `single/*`: one run, one sample per iteration
 //! (what the FMU does); `batch/<path>/*`: one batch of runs in the SIMD lanes of each path
-//! this CPU has (4 lanes SSE2, 8 lanes AVX2 and AVX-512), reported per run-sample.
+//! this CPU has (4 lanes SSE2, 8 lanes AVX2, 16 lanes AVX-512), reported per run-sample;
+//! `draws/<path>/twelve_normals`: only the twelve standard normal draws a run-sample of the
+//! study's sources makes (three per white-noise and Gauss–Markov source), in the same lanes,
+//! reported per run-sample: the generator's share of `batch/*/all_study_sources`.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use inscoast::RunBatch;
-use inscoast::simd::{Kernel, LaneCount, SimdPath, SupportedLanes, dispatch};
+use inscoast::Source;
+use inscoast::rng::{LaneStreams, Normals3, Streams};
+use inscoast::simd::{Kernel, LaneArray, LaneCount, Lanes, SimdPath, SupportedLanes, dispatch};
 use inscoast::{ModelConfig, Parameters, Run, SourceSet};
 use std::hint::black_box;
 use std::sync::Arc;
@@ -26,6 +31,36 @@ impl Kernel for Steps<'_> {
         let mut b = RunBatch::<N>::new(self.cfg.clone(), std::array::from_fn(|i| i as u64));
         b.step_n(self.samples);
         black_box(b.positions())[0][0]
+    }
+}
+
+/// The twelve draws of `samples` run-samples in one batch of lanes on a path.
+struct Draws {
+    samples: u64,
+}
+
+impl Kernel for Draws {
+    type Output = f64;
+    #[inline(always)]
+    fn run<const N: usize>(self) -> f64
+    where
+        LaneCount<N>: SupportedLanes<N>,
+    {
+        let streams: [Streams; N] = std::array::from_fn(|i| Streams::new(1, i as u64));
+        let mut lanes = LaneStreams::<N>::from_runs(&streams);
+        let mut acc = Lanes::<N>::from_array([0.0; N]);
+        for _ in 0..self.samples {
+            for s in [
+                Source::GyroWhite,
+                Source::GyroGaussMarkov,
+                Source::AccelWhite,
+                Source::AccelGaussMarkov,
+            ] {
+                let v = lanes.normals3(s);
+                acc += v.x + v.y + v.z;
+            }
+        }
+        black_box(acc).to_array()[0]
     }
 }
 
@@ -67,6 +102,12 @@ fn bench(c: &mut Criterion) {
                 })
             });
         }
+    }
+    for path in SimdPath::ALL.into_iter().filter(|p| p.is_available()) {
+        g.throughput(Throughput::Elements(SAMPLES * path.lanes() as u64));
+        g.bench_function(format!("draws/{path}/twelve_normals"), |b| {
+            b.iter(|| dispatch(path, Draws { samples: SAMPLES }))
+        });
     }
     g.finish();
 }
