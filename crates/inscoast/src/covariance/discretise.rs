@@ -255,7 +255,11 @@ fn accumulate(sum: &mut [f64], term: &[f64], floor: f64) -> bool {
 
 /// φ₁(x) = (eˣ − 1)/x, 1 at 0.
 fn phi1(x: f64) -> f64 {
-    if x == 0.0 { 1.0 } else { x.exp_m1() / x }
+    if x == 0.0 {
+        1.0
+    } else {
+        crate::math::expm1(x) / x
+    }
 }
 
 /// Rows of Φ and the block of Q_d of the trailing states `m..` (driven only by themselves)
@@ -270,7 +274,7 @@ fn decoupled(
 ) {
     let n = f.nrows();
     for i in m..n {
-        phi[(i, i)] = (f[(i, i)] * h).exp();
+        phi[(i, i)] = crate::math::exp(f[(i, i)] * h);
         for j in m..n {
             qd[(i, j)] = qc[(i, j)] * h * phi1((f[(i, i)] + f[(j, j)]) * h);
         }
@@ -316,7 +320,7 @@ fn general(
     // Halvings needed to bring the balanced ‖F h‖ to MAX_SERIES_NORM; capped far beyond any
     // real use.
     let halvings = if norm > MAX_SERIES_NORM {
-        ((norm / MAX_SERIES_NORM).log2().ceil() as u32).min(200)
+        (crate::math::log2(norm / MAX_SERIES_NORM).ceil() as u32).min(200)
     } else {
         0
     };
@@ -403,7 +407,7 @@ mod tests {
     /// A reference e^A by plain Taylor summation with scaling and squaring.
     fn expm_reference(a: &DMatrix<f64>) -> DMatrix<f64> {
         let n = a.nrows();
-        let s = (one_norm(a).max(1e-300).log2().ceil().max(0.0) as i32) + 4;
+        let s = (crate::math::log2(one_norm(a).max(1e-300)).ceil().max(0.0) as i32) + 4;
         let b = a * 0.5f64.powi(s);
         let mut sum = DMatrix::identity(n, n);
         let mut term = DMatrix::identity(n, n);
@@ -473,14 +477,14 @@ mod tests {
         let qc = DMatrix::from_element(1, 1, q2);
         for &h in &[1e-3, 0.01, 1.0, 30.0] {
             let (phi, qd) = discretise(&f, &qc, h);
-            let e = (-h / tau).exp();
+            let e = crate::math::exp(-h / tau);
             // Squaring k times multiplies the relative rounding by about 2^k (k = 8 at 30 s).
             assert!(
                 (phi[(0, 0)] - e).abs() <= 1e-13 * e,
                 "{h}: {} vs {e}",
                 phi[(0, 0)]
             );
-            let v = 0.5 * q2 * tau * -(-2.0 * h / tau).exp_m1();
+            let v = 0.5 * q2 * tau * -crate::math::expm1(-2.0 * h / tau);
             assert!(
                 (qd[(0, 0)] - v).abs() <= 1e-14 * v,
                 "h = {h}: {} vs {v}",
@@ -513,8 +517,8 @@ mod tests {
         use nalgebra::{UnitQuaternion, Vector3};
         use rand::Rng;
         let mut p = model_description::Parameters {
-            gyro_gm_tau_s: 10f64.powf(rng.random_range(-1.0..4.0)),
-            accel_gm_tau_s: 10f64.powf(rng.random_range(-1.0..4.0)),
+            gyro_gm_tau_s: crate::math::pow(10.0, rng.random_range(-1.0..4.0)),
+            accel_gm_tau_s: crate::math::pow(10.0, rng.random_range(-1.0..4.0)),
             ..Default::default()
         };
         if all_blocks {
@@ -573,7 +577,7 @@ mod tests {
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(11);
         for case in 0..40 {
             let (f, qc) = random_model(&mut rng, case % 2 == 1);
-            let h = 10f64.powf(rng.random_range(-2.0..0.5));
+            let h = crate::math::pow(10.0, rng.random_range(-2.0..0.5));
             let fast = blocks::discretise(&f, &qc, h)
                 .unwrap_or_else(|| panic!("case {case}: no block path at h = {h}"));
             assert_close(&f, &qc, h, fast);
@@ -586,7 +590,7 @@ mod tests {
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(12);
         for case in 0..20 {
             let (f, qc) = random_model(&mut rng, case % 2 == 0);
-            let h = 10f64.powf(rng.random_range(-2.0..0.5));
+            let h = crate::math::pow(10.0, rng.random_range(-2.0..0.5));
             let norm = balanced_one_norm(&f, 0.0) * h;
             // Never above the plain norm, never below the diagonal (which no similarity moves).
             let diag = (0..f.nrows()).fold(0.0f64, |a, i| a.max(f[(i, i)].abs()));

@@ -343,7 +343,8 @@ mod tests {
         let mut a = DMatrix::<f64>::zeros(n, n);
         for j in 0..n {
             for i in j..n {
-                let x = rng.random_range(-1.0..1.0) * 10f64.powf(rng.random_range(-6.0..6.0));
+                let x = rng.random_range(-1.0..1.0)
+                    * crate::math::pow(10.0, rng.random_range(-6.0..6.0));
                 a[(i, j)] = x;
                 a[(j, i)] = x;
             }
@@ -355,7 +356,7 @@ mod tests {
     fn random_phi(rng: &mut rand_xoshiro::Xoshiro256PlusPlus, n: usize, m: usize) -> DMatrix<f64> {
         DMatrix::from_fn(n, n, |i, j| {
             if i < m || i == j {
-                rng.random_range(-1.0..1.0) * 10f64.powf(rng.random_range(-3.0..3.0))
+                rng.random_range(-1.0..1.0) * crate::math::pow(10.0, rng.random_range(-3.0..3.0))
             } else {
                 0.0
             }
