@@ -72,14 +72,20 @@ fn exponent(x: f64) -> i32 {
 /// scale chosen to even out its off-diagonal row and column sums), stopping as soon as it
 /// is at most `enough`. Never more than ‖F‖₁, where the iteration starts (D = I).
 fn balanced_one_norm(f: &DMatrix<f64>, enough: f64) -> f64 {
-    let n = f.nrows();
     let mut a: Vec<f64> = f.iter().map(|x| x.abs()).collect();
+    balanced_abs_one_norm(&mut a, f.nrows(), enough)
+}
+
+/// [`balanced_one_norm`] of the matrix whose absolute values `a` holds (column-major,
+/// dimension n; scaled in place).
+#[inline]
+fn balanced_abs_one_norm(a: &mut [f64], n: usize, enough: f64) -> f64 {
     let norm = |a: &[f64]| {
         a.chunks_exact(n)
             .map(|c| c.iter().sum::<f64>())
             .fold(0.0, f64::max)
     };
-    let mut best = norm(&a);
+    let mut best = norm(a);
     let mut e = vec![0i32; n];
     for _ in 0..MAX_SWEEPS {
         if best <= enough {
@@ -116,7 +122,7 @@ fn balanced_one_norm(f: &DMatrix<f64>, enough: f64) -> f64 {
                 }
             }
         }
-        best = best.min(norm(&a));
+        best = best.min(norm(a));
         if !changed {
             break;
         }
@@ -285,14 +291,26 @@ fn decoupled(
 /// NaN matrices, never a panic.
 pub fn discretise(f: &DMatrix<f64>, qc: &DMatrix<f64>, h_s: f64) -> (DMatrix<f64>, DMatrix<f64>) {
     let n = f.nrows();
-    let plain = one_norm(f) * h_s.abs();
-    let finite = |a: &DMatrix<f64>| a.as_slice().iter().all(|x| x.is_finite());
-    if !plain.is_finite() || !h_s.is_finite() || !finite(f) || !finite(qc) {
+    // x · 0 is ±0 for a finite x and NaN otherwise: one OR over the bits (sign shifted out)
+    // finds any non-finite entry without a branch per entry.
+    let finite = |a: &DMatrix<f64>| {
+        a.as_slice()
+            .iter()
+            .fold(0u64, |acc, &x| acc | ((x * 0.0).to_bits() << 1))
+            == 0
+    };
+    let nan = || {
         let nan = DMatrix::from_element(n, n, f64::NAN);
-        return (nan.clone(), nan);
+        (nan.clone(), nan)
+    };
+    if !h_s.is_finite() || !finite(f) || !finite(qc) {
+        return nan();
     }
     if let Some(out) = blocks::discretise(f, qc, h_s) {
         return out;
+    }
+    if !(one_norm(f) * h_s.abs()).is_finite() {
+        return nan();
     }
     let norm = balanced_one_norm(f, MAX_SERIES_NORM / h_s.abs()) * h_s.abs();
     general(f, qc, h_s, norm)
@@ -301,11 +319,18 @@ pub fn discretise(f: &DMatrix<f64>, qc: &DMatrix<f64>, h_s: f64) -> (DMatrix<f64
 /// Index of the first of the trailing states that are driven by nothing but themselves
 /// (F's rows there hold only their diagonal entry).
 fn coupled_states(f: &DMatrix<f64>) -> usize {
-    let n = f.nrows();
-    (0..n)
-        .rev()
-        .find(|&i| (0..n).any(|j| j != i && f[(i, j)] != 0.0))
-        .map_or(0, |i| i + 1)
+    // One past the lowest off-diagonal nonzero of any column.
+    f.as_slice()
+        .chunks_exact(f.nrows().max(1))
+        .enumerate()
+        .map(|(j, col)| {
+            col.iter()
+                .enumerate()
+                .rposition(|(i, &x)| i != j && x != 0.0)
+                .map_or(0, |i| i + 1)
+        })
+        .max()
+        .unwrap_or(0)
 }
 
 /// The series with halving and doubling (module header) of finite input, `norm` being the

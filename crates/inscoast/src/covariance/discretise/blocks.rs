@@ -42,7 +42,9 @@ use std::rc::Rc;
 
 use nalgebra::DMatrix;
 
-use super::{MAX_SERIES_NORM, REL_TOL, balanced_one_norm, coupled_states, general, phi1};
+#[cfg(test)]
+use super::balanced_one_norm;
+use super::{MAX_SERIES_NORM, REL_TOL, balanced_abs_one_norm, phi1};
 
 /// Powers of A summed at most; a series that has not converged by then goes the general way.
 const K_MAX: usize = 12;
@@ -66,19 +68,11 @@ struct Table {
 }
 
 impl Table {
-    fn new(d: f64, h: f64) -> Self {
+    /// The table of (d, h), or None when d h is too stiff for [`chain`].
+    fn new(d: f64, h: f64) -> Option<Self> {
         // The chain at unit horizon with d h on its diagonal: c_k(d, h) = h^(k+1) c_k(d h, 1),
         // α_k(d, h) = h^(k+2) α_k(d h, 1), β_kl(d, h) = h^(k+l+3) β_kl(d h, 1).
-        let n = K_MAX + 1;
-        let mut s = DMatrix::<f64>::zeros(n, n);
-        s[(0, 0)] = d * h;
-        for i in 1..n {
-            s[(i, i - 1)] = 1.0;
-        }
-        let mut q = DMatrix::<f64>::zeros(n, n);
-        q[(0, 0)] = 1.0;
-        let norm = balanced_one_norm(&s, MAX_SERIES_NORM);
-        let (phi, qd) = general(&s, &q, 1.0, norm);
+        let (c, alpha, beta) = chain(d * h)?;
         let mut fact = [1.0; K_MAX];
         for k in 1..K_MAX {
             fact[k] = fact[k - 1] * k as f64;
@@ -90,14 +84,158 @@ impl Table {
             beta: [[0.0; K_MAX]; K_MAX],
         };
         for k in 0..K_MAX {
-            t.c[k] = h * (fact[k] * phi[(1 + k, 0)]);
-            t.alpha[k] = h2 * (fact[k] * qd[(1 + k, 0)]);
+            t.c[k] = h * (fact[k] * c[k]);
+            t.alpha[k] = h2 * (fact[k] * alpha[k]);
             for l in 0..K_MAX {
-                t.beta[k][l] = h3 * (fact[k] * fact[l] * qd[(1 + k, 1 + l)]);
+                t.beta[k][l] = h3 * (fact[k] * fact[l] * beta[k][l]);
             }
         }
-        t
+        Some(t)
     }
+}
+
+/// Series terms at most in [`chain`].
+const CHAIN_TERMS: usize = 48;
+/// Halvings at most in [`chain`] (|d h| up to 2^39): stiffer chains go the general way.
+const CHAIN_HALVINGS: u32 = 40;
+
+/// c_k(x, 1), α_k(x, 1) and β_kl(x, 1), k, l < [`K_MAX`], of the chain ẏ = x y, ċ₀ = y,
+/// ċ_k = c_(k−1) from y = 1 (the module header's, at unit horizon). At a horizon t = 2^(−p)
+/// with |x t| ≤ ½ they are power series in y = x t,
+///   c_k = t^(k+1) Σ_m y^m/(m+k+1)!,
+///   α_k = t^(k+2) Σ_p y^p/(p+k+2) Σ_(m≤p) 1/((m+k+1)! (p−m)!),
+///   β_kl = t^(k+l+3) Σ_p y^p/(p+k+l+3) Σ_(m≤p) 1/((m+k+1)! (p−m+l+1)!),
+/// each summed until its term changes no entry by more than 1e-18 of itself (the ½ bounds
+/// the cancellation as for the matrix series); then p doublings of the horizon, Φ(2t) =
+/// Φ(t)², Q(2t) = Φ(t) Q(t) Φ(t)ᵀ + Q(t), written out for the chain's Φ = [[e, 0], [c, N]]
+/// (N_kj = t^(k−j)/(k−j)!): every term of a doubling is a product of positive numbers.
+fn chain(x: f64) -> Option<([f64; K_MAX], [f64; K_MAX], Weights)> {
+    const K: usize = K_MAX;
+    const L: usize = K + CHAIN_TERMS + 2;
+    let mut t = 1.0f64;
+    let mut halvings = 0;
+    while x.abs() * t > MAX_SERIES_NORM {
+        if halvings == CHAIN_HALVINGS {
+            return None;
+        }
+        t *= 0.5;
+        halvings += 1;
+    }
+    let y = x * t;
+    // inv[i] = 1/i!
+    let mut inv = [1.0; L];
+    for i in 1..L {
+        inv[i] = inv[i - 1] / i as f64;
+    }
+    // tp[i] = t^i (exact: t is a power of two).
+    let mut tp = [1.0; 2 * K + 2];
+    for i in 1..tp.len() {
+        tp[i] = tp[i - 1] * t;
+    }
+
+    let mut c = [0.0; K];
+    for (k, ck) in c.iter_mut().enumerate() {
+        let (mut sum, mut yp) = (0.0, 1.0);
+        for m in 0..CHAIN_TERMS {
+            let term = yp * inv[m + k + 1];
+            sum += term;
+            if term.abs() <= REL_TOL * sum.abs() {
+                break;
+            }
+            yp *= y;
+        }
+        *ck = sum * tp[k + 1];
+    }
+
+    // s[v][u] = Σ_(m≤p) inv[m+u] inv[p−m+v] at the current p, by
+    // s_p[u] = inv[u] inv[p+v] + s_(p−1)[u+1].
+    let mut s = [[0.0; L]; K + 1];
+    let mut alpha = [0.0; K];
+    let mut beta = [[0.0; K]; K];
+    let mut yp = 1.0;
+    let mut converged = false;
+    for p in 0..CHAIN_TERMS {
+        for (v, sv) in s.iter_mut().enumerate() {
+            for u in 0..L - 1 - p {
+                sv[u] = if p == 0 {
+                    inv[u] * inv[v]
+                } else {
+                    inv[u] * inv[p + v] + sv[u + 1]
+                };
+            }
+        }
+        let mut quiet = true;
+        for k in 0..K {
+            let term = yp / (p + k + 2) as f64 * s[0][k + 1];
+            alpha[k] += term;
+            quiet &= term.abs() <= REL_TOL * alpha[k].abs();
+            for l in 0..K {
+                let term = yp / (p + k + l + 3) as f64 * s[l + 1][k + 1];
+                beta[k][l] += term;
+                quiet &= term.abs() <= REL_TOL * beta[k][l].abs();
+            }
+        }
+        if p > 0 && quiet {
+            converged = true;
+            break;
+        }
+        yp *= y;
+    }
+    if !converged {
+        return None;
+    }
+    for (k, a) in alpha.iter_mut().enumerate() {
+        *a *= tp[k + 2];
+    }
+    for (k, b) in beta.iter_mut().enumerate() {
+        for (l, v) in b.iter_mut().enumerate() {
+            *v *= tp[k + l + 3];
+        }
+    }
+
+    let mut e = crate::math::exp(y);
+    let mut q00 = t * phi1(2.0 * y);
+    for _ in 0..halvings {
+        // N_kj = t^(k−j)/(k−j)! at the current t.
+        let nk = |i: usize| tp[i] * inv[i];
+        let mut na = [0.0; K];
+        let mut nc = [0.0; K];
+        let mut nb = [[0.0; K]; K];
+        for k in 0..K {
+            for j in 0..=k {
+                let w = nk(k - j);
+                na[k] += w * alpha[j];
+                nc[k] += w * c[j];
+                for (o, &b) in nb[k].iter_mut().zip(&beta[j]) {
+                    *o += w * b;
+                }
+            }
+        }
+        let mut next = [[0.0; K]; K];
+        for k in 0..K {
+            for l in 0..=k {
+                let mut nbn = 0.0;
+                for (i, &b) in nb[k][..=l].iter().enumerate() {
+                    nbn += b * nk(l - i);
+                }
+                let v = q00 * c[k] * c[l] + c[k] * na[l] + na[k] * c[l] + nbn + beta[k][l];
+                next[k][l] = v;
+                next[l][k] = v;
+            }
+        }
+        beta = next;
+        for k in 0..K {
+            alpha[k] += e * (c[k] * q00 + na[k]);
+            c[k] = c[k] * e + nc[k];
+        }
+        q00 += e * e * q00;
+        e *= e;
+        t *= 2.0;
+        for i in 1..tp.len() {
+            tp[i] = tp[i - 1] * t;
+        }
+    }
+    Some((c, alpha, beta))
 }
 
 /// Tables by the bits of (d, h).
@@ -107,30 +245,42 @@ thread_local! {
     static TABLES: RefCell<Tables> = const { RefCell::new(Vec::new()) };
 }
 
-/// The table of (d, h), from the thread's cache (keyed by the exact bits) or computed.
-fn table(d: f64, h: f64) -> Rc<Table> {
+/// The table of (d, h), from the thread's cache (keyed by the exact bits) or computed (None:
+/// d h too stiff).
+fn table(d: f64, h: f64) -> Option<Rc<Table>> {
     let key = (d.to_bits(), h.to_bits());
     TABLES.with(|t| {
         let mut t = t.borrow_mut();
         if let Some((_, tab)) = t.iter().find(|(k, _)| *k == key) {
-            return tab.clone();
+            return Some(tab.clone());
         }
-        let tab = Rc::new(Table::new(d, h));
+        let tab = Rc::new(Table::new(d, h)?);
         if t.len() == MAX_TABLES {
             t.remove(0);
         }
         t.push((key, tab.clone()));
-        tab
+        Some(tab)
     })
 }
 
 /// Whether no entry of `term` changes its entry of `sum` (which already includes it): as
-/// the general series decides it. Stops at the first entry that still matters.
-fn settled(term: &[f64], sum: &[f64], floor: f64) -> bool {
-    !term
-        .iter()
-        .zip(sum)
-        .any(|(&t, &s)| (t.abs() > REL_TOL * s.abs()) & (t.abs() > floor))
+/// the general series decides it. The scan starts at `*from` (where the previous check found
+/// an entry that still mattered, and where this one leaves the next it finds): the answer
+/// is the same from any start, the work far less while the series still converges.
+fn settled(term: &[f64], sum: &[f64], floor: f64, from: &mut usize) -> bool {
+    let matters = |i: usize| {
+        let (t, s) = (term[i].abs(), sum[i].abs());
+        (t > REL_TOL * s) & (t > floor)
+    };
+    let n = term.len();
+    let start = (*from).min(n);
+    match (start..n).chain(0..start).find(|&i| matters(i)) {
+        Some(i) => {
+            *from = i;
+            false
+        }
+        None => true,
+    }
 }
 
 /// Largest absolute entry.
@@ -166,9 +316,9 @@ impl SparseRows {
     }
 
     /// out = (self · x) · c, each row of out summed over ascending columns of self, from its
-    /// first product, with separate multiply and add.
-    fn mul_scaled(&self, x: &Rows, c: f64, out: &mut Rows) {
-        for (i, o) in out.iter_mut().enumerate() {
+    /// first product, with separate multiply and add; then sum += out.
+    fn mul_scaled(&self, x: &Rows, c: f64, out: &mut Rows, sum: &mut Rows) {
+        for (i, (o, s)) in out.iter_mut().zip(sum.iter_mut()).enumerate() {
             let row = &self.entries[self.start[i]..self.start[i + 1]];
             let Some((&(l, v), rest)) = row.split_first() else {
                 *o = [0.0; M];
@@ -186,6 +336,9 @@ impl SparseRows {
                 }
             }
             *o = acc;
+            for (sv, &a) in s.iter_mut().zip(&acc) {
+                *sv += a;
+            }
         }
     }
 }
@@ -242,15 +395,124 @@ fn shell<const LO: usize>(t: &[Rows], k: usize, w: &[Weights; 3], out: &mut Rows
     }
 }
 
-/// A sensor block's drive into navigation block `x`: the accumulated Σ_k c̃_k T_k P_X and
-/// Σ_k α̃_k T_k P_X (columns 3x..3x+3 of the T_k).
+/// Sensor blocks whose drives are summed at most (distinct navigation block and d).
+const MAX_DRIVES: usize = 8;
+/// Plans kept per thread.
+const MAX_PLANS: usize = 16;
+
+/// A drive of sensor blocks into navigation block `x` with time constant d.
 struct Drive {
     x: usize,
     d: f64,
+    /// Whether a block with noise has this drive (its cross terms with the navigation
+    /// states are needed).
     noisy: bool,
-    table: Rc<Table>,
-    psi: [[f64; 3]; M],
-    alpha: [[f64; 3]; M],
+    /// c̃_k and α̃_k of (d, h).
+    c: [f64; K_MAX],
+    alpha: [f64; K_MAX],
+}
+
+/// What the sums need beyond F's entries: fixed by the step, Q_c and the sensor blocks' time
+/// constants, not by the truth, so computed once and kept per thread.
+struct Plan {
+    /// ω^X of the three navigation blocks.
+    weights: [Weights; 3],
+    /// First column of the first navigation block with a drive (9: none).
+    lo: usize,
+    drives: Vec<Drive>,
+    /// Each sensor block's drive (None: it drives no navigation state).
+    blocks: Vec<Option<usize>>,
+}
+
+/// Sensor block s's (navigation block or 3 for none, d, q): the key of the plan.
+type BlockKey = (usize, f64, f64);
+
+impl Plan {
+    fn new(h: f64, q_nav: &[f64; 3], blocks: &[BlockKey]) -> Option<Self> {
+        let mut p = Plan {
+            weights: [[[0.0; K_MAX]; K_MAX]; 3],
+            lo: M,
+            drives: Vec::new(),
+            blocks: Vec::with_capacity(blocks.len()),
+        };
+        for &(x, d, q) in blocks {
+            if x == 3 {
+                p.blocks.push(None);
+                continue;
+            }
+            let at = match p
+                .drives
+                .iter()
+                .position(|dr| dr.x == x && dr.d.to_bits() == d.to_bits())
+            {
+                Some(at) => at,
+                None if p.drives.len() == MAX_DRIVES => return None,
+                None => {
+                    let t = table(d, h)?;
+                    p.drives.push(Drive {
+                        x,
+                        d,
+                        noisy: false,
+                        c: t.c,
+                        alpha: t.alpha,
+                    });
+                    p.drives.len() - 1
+                }
+            };
+            if q != 0.0 {
+                p.drives[at].noisy = true;
+                let beta = table(d, h)?;
+                for (wk, bk) in p.weights[x].iter_mut().zip(&beta.beta) {
+                    for (w, &b) in wk.iter_mut().zip(bk) {
+                        *w += q * b;
+                    }
+                }
+            }
+            p.blocks.push(Some(at));
+        }
+        for (x, &qx) in q_nav.iter().enumerate() {
+            if qx != 0.0 {
+                for (k, wk) in p.weights[x].iter_mut().enumerate() {
+                    for (l, w) in wk.iter_mut().enumerate() {
+                        *w += qx * (h / (k + l + 1) as f64);
+                    }
+                }
+            }
+        }
+        p.lo = (0..3)
+            .find(|&x| p.weights[x][0][0] != 0.0)
+            .map_or(M, |x| 3 * x);
+        Some(p)
+    }
+}
+
+/// Plans by the bits of their key (h, Q_c's three navigation values, each sensor block's).
+type Plans = Vec<(Vec<u64>, Rc<Plan>)>;
+
+thread_local! {
+    static PLANS: RefCell<Plans> = const { RefCell::new(Vec::new()) };
+}
+
+/// The plan of the key, from the thread's cache or computed (None: too many drives).
+fn plan(h: f64, q_nav: &[f64; 3], blocks: &[BlockKey]) -> Option<Rc<Plan>> {
+    let mut key = Vec::with_capacity(4 + 3 * blocks.len());
+    key.push(h.to_bits());
+    key.extend(q_nav.iter().map(|x| x.to_bits()));
+    for &(x, d, q) in blocks {
+        key.extend([x as u64, d.to_bits(), q.to_bits()]);
+    }
+    PLANS.with(|p| {
+        let mut p = p.borrow_mut();
+        if let Some((_, plan)) = p.iter().find(|(k, _)| *k == key) {
+            return Some(plan.clone());
+        }
+        let plan = Rc::new(Plan::new(h, q_nav, blocks)?);
+        if p.len() == MAX_PLANS {
+            p.remove(0);
+        }
+        p.push((key, plan.clone()));
+        Some(plan)
+    })
 }
 
 /// Φ and Q_d of finite `f`, `qc` over `h` by the block path (module header), or `None` when
@@ -266,192 +528,208 @@ pub(super) fn discretise(
         return None;
     }
     let n = f.nrows();
-    if n <= M || (n - M) % 3 != 0 || coupled_states(f) != M {
+    if n <= M || (n - M) % 3 != 0 {
         return None;
     }
     let m = M;
-    for (j, col) in qc.as_slice().chunks_exact(n).enumerate() {
-        let cross = if j < m { &col[m..] } else { col };
-        if cross
-            .iter()
-            .enumerate()
-            .any(|(i, &x)| x != 0.0 && i + n - cross.len() != j)
-        {
-            return None;
-        }
+    let (fs, qs) = (f.as_slice(), qc.as_slice());
+    // An OR over the bits (sign shifted out) of some entries: nonzero iff one is.
+    let bits = |c: &[f64]| c.iter().fold(0u64, |acc, &x| acc | (x.to_bits() << 1));
+    let off_diagonal = |a: &[f64], from: usize| {
+        a.chunks_exact(n).enumerate().fold(0u64, |acc, (j, col)| {
+            acc | if j >= from {
+                bits(&col[from..j]) | bits(&col[j + 1..])
+            } else {
+                bits(&col[from..])
+            }
+        })
+    };
+    // Nine coupled states (as `coupled_states` counts them): F's rows from the tenth on hold
+    // only their diagonal entry, the ninth row something else.
+    if off_diagonal(fs, m) != 0 || (0..n).all(|j| j == m - 1 || fs[j * n + m - 1] == 0.0) {
+        return None;
     }
-    // Q_c on the navigation states: diagonal, one value per block.
+    // Q_c: no cross terms between the blocks, diagonal on the sensor states, diagonal with
+    // one value per block on the navigation states.
+    if off_diagonal(qs, 0) != 0 {
+        return None;
+    }
     let mut q_nav = [0.0; 3];
     for (x, qx) in q_nav.iter_mut().enumerate() {
-        *qx = qc[(3 * x, 3 * x)];
-        if (3 * x..3 * x + 3).any(|i| qc[(i, i)].to_bits() != qx.to_bits()) {
+        *qx = qs[3 * x * (n + 1)];
+        if (3 * x..3 * x + 3).any(|i| qs[i * (n + 1)].to_bits() != qx.to_bits()) {
             return None;
         }
-    }
-    if (0..m).any(|j| (0..m).any(|i| i != j && qc[(i, j)] != 0.0)) {
-        return None;
-    }
-    let norm = balanced_one_norm(&f.view((0, 0), (m, m)).into_owned(), MAX_SERIES_NORM / h) * h;
-    if norm > MAX_SERIES_NORM {
-        return None;
     }
 
-    // Sensor blocks: the navigation block each drives (None: drives nothing), its time
-    // constant's d and its noise intensity, shared by its three states.
-    let mut weights: [Weights; 3] = [[[0.0; K_MAX]; K_MAX]; 3];
-    let mut drives: Vec<Drive> = Vec::new();
-    // Per sensor block: index into `drives`.
-    let mut block_drive: Vec<Option<usize>> = Vec::with_capacity((n - m) / 3);
-    for s in (m..n).step_by(3) {
-        let (d, q) = (f[(s, s)], qc[(s, s)]);
-        if (s..s + 3)
-            .any(|j| f[(j, j)].to_bits() != d.to_bits() || qc[(j, j)].to_bits() != q.to_bits())
-        {
+    // Sensor blocks: the navigation block each drives (3: none), its d and q, shared by
+    // its three states; a noisy block's coupling C with C Cᵀ = I.
+    let mut keys: [BlockKey; MAX_DRIVES] = [(0, 0.0, 0.0); MAX_DRIVES];
+    let nb = (n - m) / 3;
+    if nb > MAX_DRIVES {
+        return None;
+    }
+    for (b, key) in keys[..nb].iter_mut().enumerate() {
+        let s = m + 3 * b;
+        let (d, q) = (fs[s * (n + 1)], qs[s * (n + 1)]);
+        if (s..s + 3).any(|j| {
+            fs[j * (n + 1)].to_bits() != d.to_bits() || qs[j * (n + 1)].to_bits() != q.to_bits()
+        }) {
             return None;
         }
-        let rows_hit = |x: usize| (s..s + 3).any(|j| (3 * x..3 * x + 3).any(|i| f[(i, j)] != 0.0));
-        let hit: Vec<usize> = (0..3).filter(|&x| rows_hit(x)).collect();
-        let x = match hit.as_slice() {
-            [] => {
-                block_drive.push(None);
-                continue;
-            }
-            [x] => *x,
+        let col = |j: usize| &fs[j * n..j * n + m];
+        let hit = |x: usize| (s..s + 3).any(|j| col(j)[3 * x..3 * x + 3].iter().any(|&v| v != 0.0));
+        let x = match (hit(0), hit(1), hit(2)) {
+            (false, false, false) => 3,
+            (true, false, false) => 0,
+            (false, true, false) => 1,
+            (false, false, true) => 2,
             _ => return None,
         };
-        if q != 0.0 {
-            // C Cᵀ = I on the block's rows.
+        if q != 0.0 && x < 3 {
             for a in 0..3 {
-                for b in 0..3 {
-                    let mut cc = f[(3 * x + a, s)] * f[(3 * x + b, s)];
+                for c in 0..3 {
+                    let mut cc = col(s)[3 * x + a] * col(s)[3 * x + c];
                     for j in s + 1..s + 3 {
-                        cc += f[(3 * x + a, j)] * f[(3 * x + b, j)];
+                        cc += col(j)[3 * x + a] * col(j)[3 * x + c];
                     }
-                    let id = if a == b { 1.0 } else { 0.0 };
+                    let id = if a == c { 1.0 } else { 0.0 };
                     if !((cc - id).abs() <= ORTHO_TOL) {
                         return None;
                     }
                 }
             }
         }
-        let at = match drives
-            .iter()
-            .position(|dr| dr.x == x && dr.d.to_bits() == d.to_bits())
-        {
-            Some(at) => at,
-            None => {
-                drives.push(Drive {
-                    x,
-                    d,
-                    noisy: false,
-                    table: table(d, h),
-                    psi: [[0.0; 3]; M],
-                    alpha: [[0.0; 3]; M],
-                });
-                drives.len() - 1
-            }
-        };
-        if q != 0.0 {
-            drives[at].noisy = true;
-            let beta = &drives[at].table.beta;
-            for (wk, bk) in weights[x].iter_mut().zip(beta) {
-                for (w, &b) in wk.iter_mut().zip(bk) {
-                    *w += q * b;
-                }
-            }
-        }
-        block_drive.push(Some(at));
+        *key = (x, d, q);
     }
-    for (x, &qx) in q_nav.iter().enumerate() {
-        if qx != 0.0 {
-            for (k, wk) in weights[x].iter_mut().enumerate() {
-                for (l, w) in wk.iter_mut().enumerate() {
-                    *w += qx * (h / (k + l + 1) as f64);
-                }
-            }
+    let mut abs_a = [0.0; M * M];
+    for (j, c) in abs_a.chunks_exact_mut(M).enumerate() {
+        for (v, &x) in c.iter_mut().zip(&fs[j * n..j * n + m]) {
+            *v = x.abs();
         }
     }
-    // The first navigation block with a drive; the sum skips the columns before it.
-    let lo = (0..3).find(|&x| weights[x][0][0] != 0.0).unwrap_or(3);
-
+    let ah_norm = abs_a
+        .chunks_exact(M)
+        .map(|c| c.iter().sum::<f64>() * h)
+        .fold(0.0, f64::max);
+    let norm = balanced_abs_one_norm(&mut abs_a, m, MAX_SERIES_NORM / h) * h;
+    if norm > MAX_SERIES_NORM {
+        return None;
+    }
+    let plan = plan(h, &q_nav, &keys[..nb])?;
     let a = SparseRows::new(f, h);
-    let mut t: Vec<Rows> = Vec::with_capacity(K_MAX);
+    SCRATCH.with_borrow_mut(|t| series(f, qc, h, &a, &plan, ah_norm, t))
+}
+
+thread_local! {
+    /// The powers T_k of [`discretise`], kept per thread so that no call clears them.
+    static SCRATCH: RefCell<[Rows; K_MAX]> = const { RefCell::new([[[0.0; M]; M]; K_MAX]) };
+}
+
+/// The sums of [`discretise`] over the powers T_k (written to `t`) of `a` = A h, and the
+/// matrices assembled from them; None when they have not settled within [`K_MAX`] powers.
+fn series(
+    f: &DMatrix<f64>,
+    qc: &DMatrix<f64>,
+    h: f64,
+    a: &SparseRows,
+    plan: &Plan,
+    ah_norm: f64,
+    t: &mut [Rows; K_MAX],
+) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+    let (n, m) = (f.nrows(), M);
+    let (fs, qs) = (f.as_slice(), qc.as_slice());
+    let (lo, drives) = (plan.lo, &plan.drives);
     let mut id = [[0.0; M]; M];
     for (i, r) in id.iter_mut().enumerate() {
         r[i] = 1.0;
     }
-    t.push(id);
+    t[0] = id;
     let mut phi_a = id;
     let mut qnn = [[0.0; M]; M];
     let mut sh = [[0.0; M]; M];
-    let ah_norm = (0..m)
-        .map(|j| (0..m).map(|i| (f[(i, j)] * h).abs()).sum::<f64>())
-        .fold(0.0, f64::max);
+    let mut psi = vec![[[0.0; 3]; M]; drives.len()];
+    let mut alpha = vec![[[0.0; 3]; M]; drives.len()];
+    // Where each check resumes (Φ_A, the navigation block, each drive's two sums).
+    let (mut from_phi, mut from_q) = (0, 0);
+    let mut from_drive = vec![(0, 0); drives.len()];
     let floor_phi = 1e-40 * (1.0 + ah_norm);
     let (mut floor_psi, mut floor_alpha, mut floor_q) = (0.0, 0.0, 0.0);
     let mut converged = false;
     for k in 0..K_MAX {
         if k > 0 {
-            let mut next = [[0.0; M]; M];
-            a.mul_scaled(&t[k - 1], 1.0 / k as f64, &mut next);
-            t.push(next);
+            let (done, rest) = t.split_at_mut(k);
+            a.mul_scaled(&done[k - 1], 1.0 / k as f64, &mut rest[0], &mut phi_a);
         }
         let tk = &t[k];
         let mut quiet = true;
         if k > 0 {
-            for (p, r) in phi_a.iter_mut().zip(tk) {
-                for (pv, &rv) in p.iter_mut().zip(r) {
-                    *pv += rv;
-                }
-            }
-            quiet = settled(tk.as_flattened(), phi_a.as_flattened(), floor_phi);
+            quiet = settled(
+                tk.as_flattened(),
+                phi_a.as_flattened(),
+                floor_phi,
+                &mut from_phi,
+            );
         }
-        for dr in drives.iter_mut() {
-            let (c, al, x0) = (dr.table.c[k], dr.table.alpha[k], 3 * dr.x);
-            let mut tp = [[0.0; 3]; M];
-            for (tr, r) in tp.iter_mut().zip(tk) {
-                tr.copy_from_slice(&r[x0..x0 + 3]);
-            }
+        for (((dr, ps), als), from) in drives
+            .iter()
+            .zip(psi.iter_mut())
+            .zip(alpha.iter_mut())
+            .zip(from_drive.iter_mut())
+        {
+            let x0 = 3 * dr.x;
             let mut term = [[0.0; 3]; M];
-            for ((p, o), r) in dr.psi.iter_mut().zip(term.iter_mut()).zip(&tp) {
-                for ((pv, ov), &rv) in p.iter_mut().zip(o.iter_mut()).zip(r) {
-                    *ov = rv * c;
-                    *pv += *ov;
+            let c = dr.c[k];
+            for ((p, o), r) in ps.iter_mut().zip(term.iter_mut()).zip(tk) {
+                for a in 0..3 {
+                    o[a] = r[x0 + a] * c;
+                    p[a] += o[a];
                 }
             }
-            quiet =
-                quiet && (k == 0 || settled(term.as_flattened(), dr.psi.as_flattened(), floor_psi));
+            quiet = quiet
+                && (k == 0
+                    || settled(
+                        term.as_flattened(),
+                        ps.as_flattened(),
+                        floor_psi,
+                        &mut from.0,
+                    ));
             if dr.noisy {
-                for ((p, o), r) in dr.alpha.iter_mut().zip(term.iter_mut()).zip(&tp) {
-                    for ((pv, ov), &rv) in p.iter_mut().zip(o.iter_mut()).zip(r) {
-                        *ov = rv * al;
-                        *pv += *ov;
+                let c = dr.alpha[k];
+                for ((p, o), r) in als.iter_mut().zip(term.iter_mut()).zip(tk) {
+                    for a in 0..3 {
+                        o[a] = r[x0 + a] * c;
+                        p[a] += o[a];
                     }
                 }
                 quiet = quiet
                     && (k == 0
-                        || settled(term.as_flattened(), dr.alpha.as_flattened(), floor_alpha));
+                        || settled(
+                            term.as_flattened(),
+                            als.as_flattened(),
+                            floor_alpha,
+                            &mut from.1,
+                        ));
             }
         }
-        if lo < 3 {
+        if lo < M {
             match lo {
-                0 => shell::<0>(&t, k, &weights, &mut sh),
-                1 => shell::<3>(&t, k, &weights, &mut sh),
-                _ => shell::<6>(&t, k, &weights, &mut sh),
+                0 => shell::<0>(&t[..], k, &plan.weights, &mut sh),
+                3 => shell::<3>(&t[..], k, &plan.weights, &mut sh),
+                _ => shell::<6>(&t[..], k, &plan.weights, &mut sh),
             }
             for (qr, sr) in qnn.iter_mut().zip(&sh) {
                 for (qv, &sv) in qr.iter_mut().zip(sr) {
                     *qv += sv;
                 }
             }
-            quiet = quiet && (k == 0 || settled(sh.as_flattened(), qnn.as_flattened(), floor_q));
+            quiet = quiet
+                && (k == 0 || settled(sh.as_flattened(), qnn.as_flattened(), floor_q, &mut from_q));
         }
         if k == 0 {
-            let max = |v: &mut dyn Iterator<Item = &[[f64; 3]; M]>| {
-                v.fold(0.0f64, |a, x| a.max(amax(x.as_flattened())))
-            };
-            floor_psi = 1e-40 * max(&mut drives.iter().map(|d| &d.psi));
-            floor_alpha = 1e-40 * max(&mut drives.iter().map(|d| &d.alpha));
+            let used = drives.len();
+            floor_psi = 1e-40 * amax(psi[..used].as_flattened().as_flattened());
+            floor_alpha = 1e-40 * amax(alpha[..used].as_flattened().as_flattened());
             floor_q = 1e-40 * amax(qnn.as_flattened());
         } else if quiet {
             converged = true;
@@ -464,35 +742,93 @@ pub(super) fn discretise(
 
     let mut phi = DMatrix::<f64>::zeros(n, n);
     let mut qd = DMatrix::<f64>::zeros(n, n);
-    for i in 0..m {
+    {
+        let (ps, qds) = (phi.as_mut_slice(), qd.as_mut_slice());
         for j in 0..m {
-            phi[(i, j)] = phi_a[i][j];
-            qd[(i, j)] = qnn[i][j];
+            for i in 0..m {
+                ps[i + n * j] = phi_a[i][j];
+                qds[i + n * j] = qnn[i][j];
+            }
         }
-    }
-    for (b, drive) in block_drive.iter().enumerate() {
-        let s = m + 3 * b;
-        let (d, q) = (f[(s, s)], qc[(s, s)]);
-        if let Some(at) = *drive {
-            let dr = &drives[at];
-            let x0 = 3 * dr.x;
-            for j in s..s + 3 {
-                let bj = [f[(x0, j)], f[(x0 + 1, j)], f[(x0 + 2, j)]];
-                for i in 0..m {
-                    let (p, al) = (&dr.psi[i], &dr.alpha[i]);
-                    phi[(i, j)] = p[0] * bj[0] + p[1] * bj[1] + p[2] * bj[2];
-                    if q != 0.0 {
-                        let v = q * (al[0] * bj[0] + al[1] * bj[1] + al[2] * bj[2]);
-                        qd[(i, j)] = v;
-                        qd[(j, i)] = v;
+        for (b, drive) in plan.blocks.iter().enumerate() {
+            let s = m + 3 * b;
+            let (d, q) = (fs[s * (n + 1)], qs[s * (n + 1)]);
+            if let Some(at) = *drive {
+                let x0 = 3 * drives[at].x;
+                for j in s..s + 3 {
+                    let bj = &fs[j * n + x0..j * n + x0 + 3];
+                    for i in 0..m {
+                        let (p, al) = (&psi[at][i], &alpha[at][i]);
+                        ps[i + n * j] = p[0] * bj[0] + p[1] * bj[1] + p[2] * bj[2];
+                        if q != 0.0 {
+                            let v = q * (al[0] * bj[0] + al[1] * bj[1] + al[2] * bj[2]);
+                            qds[i + n * j] = v;
+                            qds[j + n * i] = v;
+                        }
                     }
                 }
             }
-        }
-        for j in s..s + 3 {
-            phi[(j, j)] = crate::math::exp(d * h);
-            qd[(j, j)] = q * h * phi1(2.0 * d * h);
+            let (e, v) = (crate::math::exp(d * h), q * h * phi1(2.0 * d * h));
+            for j in s..s + 3 {
+                ps[j * (n + 1)] = e;
+                qds[j * (n + 1)] = v;
+            }
         }
     }
     Some((phi, qd))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The chain's (c_k, α_k, β_kl) at unit horizon by the general series of its K_MAX + 1
+    /// states, with the halving that series takes.
+    fn chain_by_general_series(x: f64) -> ([f64; K_MAX], [f64; K_MAX], Weights) {
+        let n = K_MAX + 1;
+        let mut s = DMatrix::<f64>::zeros(n, n);
+        s[(0, 0)] = x;
+        for i in 1..n {
+            s[(i, i - 1)] = 1.0;
+        }
+        let mut q = DMatrix::<f64>::zeros(n, n);
+        q[(0, 0)] = 1.0;
+        let norm = balanced_one_norm(&s, MAX_SERIES_NORM);
+        let (phi, qd) = super::super::general(&s, &q, 1.0, norm);
+        (
+            std::array::from_fn(|k| phi[(1 + k, 0)]),
+            std::array::from_fn(|k| qd[(1 + k, 0)]),
+            std::array::from_fn(|k| std::array::from_fn(|l| qd[(1 + k, 1 + l)])),
+        )
+    }
+
+    #[test]
+    fn the_chain_tables_match_the_general_series() {
+        // Both sum positive terms after the same halving (up to 2^10 at x = −300), so they
+        // agree to a few ulp per doubling; a series cut one term early, or a wrong factorial
+        // or power of t, misses by far more than 1e-12.
+        for x in [
+            0.0, -1e-9, -0.003, -0.3, -0.5, -0.51, -1.0, -2.5, -10.0, -37.0, -300.0, 0.2, 1.7,
+        ] {
+            let (c, a, b) = chain(x).expect("not too stiff");
+            let (c0, a0, b0) = chain_by_general_series(x);
+            let close = |u: f64, v: f64, what: &str| {
+                assert!(v > 0.0, "x {x}: {what} {v}");
+                assert!((u - v).abs() <= 1e-12 * v, "x {x}: {what} {u:e} vs {v:e}");
+            };
+            for k in 0..K_MAX {
+                close(c[k], c0[k], &format!("c_{k}"));
+                close(a[k], a0[k], &format!("α_{k}"));
+                for l in 0..K_MAX {
+                    close(b[k][l], b0[k][l], &format!("β_{k}{l}"));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_too_stiff_chain_is_refused() {
+        assert!(chain(-1e15).is_none());
+        assert!(chain(-1e11).is_some());
+    }
 }
