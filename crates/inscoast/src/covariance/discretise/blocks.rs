@@ -315,6 +315,17 @@ impl SparseRows {
         s
     }
 
+    /// out = self; then sum += out.
+    fn scatter(&self, out: &mut Rows, sum: &mut Rows) {
+        *out = [[0.0; M]; M];
+        for (i, (o, s)) in out.iter_mut().zip(sum.iter_mut()).enumerate() {
+            for &(l, v) in &self.entries[self.start[i]..self.start[i + 1]] {
+                o[l] = v;
+                s[l] += v;
+            }
+        }
+    }
+
     /// out = (self · x) · c, each row of out summed over ascending columns of self, from its
     /// first product, with separate multiply and add; then sum += out.
     fn mul_scaled(&self, x: &Rows, c: f64, out: &mut Rows, sum: &mut Rows) {
@@ -343,29 +354,36 @@ impl SparseRows {
     }
 }
 
+/// Weights (k, l) of the navigation block's sum, column by column: ω^X_kl of the column's
+/// block X, halved for k = l.
+type ColumnWeights = [[[f64; M]; K_MAX]; K_MAX];
+
 /// The term of the navigation block's sum for pairs with larger index k, G + Gᵀ with
 /// G = Σ_(c ≥ LO) T_k e_c u_cᵀ, u_c = Σ_(l<k) ω_kl T_l e_c + ω_kk/2 T_k e_c (ω of column
-/// c's block). Columns below `LO` carry no drive.
-fn shell<const LO: usize>(t: &[Rows], k: usize, w: &[Weights; 3], out: &mut Rows) {
+/// c's block), into `out` and added to `sum`. Columns below `LO` carry no drive.
+fn shell<const LO: usize>(t: &[Rows], k: usize, w: &ColumnWeights, out: &mut Rows, sum: &mut Rows) {
     let tk = &t[k];
-    let mut wk = [0.0; M];
-    for (c, x) in wk.iter_mut().enumerate().skip(LO) {
-        *x = 0.5 * w[c / 3][k][k];
+    if k == 0 {
+        // T_0 = I: G = diag(ω_00/2) on the driven columns.
+        *out = [[0.0; M]; M];
+        for c in LO..M {
+            out[c][c] = w[0][0][c] + w[0][0][c];
+            sum[c][c] += out[c][c];
+        }
+        return;
     }
     // u[j][c] = u_c's entry j.
     let mut u = [[0.0; M]; M];
+    let wk = &w[k][k];
     for (uj, tj) in u.iter_mut().zip(tk) {
         for c in LO..M {
             uj[c] = tj[c] * wk[c];
         }
     }
-    for (l, tl) in t[..k].iter().enumerate() {
-        for (c, x) in wk.iter_mut().enumerate().skip(LO) {
-            *x = w[c / 3][k][l];
-        }
+    for (tl, wl) in t[..k].iter().zip(&w[k]) {
         for (uj, tj) in u.iter_mut().zip(tl) {
             for c in LO..M {
-                uj[c] += tj[c] * wk[c];
+                uj[c] += tj[c] * wl[c];
             }
         }
     }
@@ -390,7 +408,9 @@ fn shell<const LO: usize>(t: &[Rows], k: usize, w: &[Weights; 3], out: &mut Rows
     }
     for i in 0..M {
         for j in 0..M {
-            out[i][j] = g[i][j] + g[j][i];
+            let v = g[i][j] + g[j][i];
+            out[i][j] = v;
+            sum[i][j] += v;
         }
     }
 }
@@ -415,8 +435,8 @@ struct Drive {
 /// What the sums need beyond F's entries: fixed by the step, Q_c and the sensor blocks' time
 /// constants, not by the truth, so computed once and kept per thread.
 struct Plan {
-    /// ω^X of the three navigation blocks.
-    weights: [Weights; 3],
+    /// ω^X of the three navigation blocks, column by column.
+    weights: Box<ColumnWeights>,
     /// First column of the first navigation block with a drive (9: none).
     lo: usize,
     drives: Vec<Drive>,
@@ -429,8 +449,9 @@ type BlockKey = (usize, f64, f64);
 
 impl Plan {
     fn new(h: f64, q_nav: &[f64; 3], blocks: &[BlockKey]) -> Option<Self> {
+        let mut weights: [Weights; 3] = [[[0.0; K_MAX]; K_MAX]; 3];
         let mut p = Plan {
-            weights: [[[0.0; K_MAX]; K_MAX]; 3],
+            weights: Box::new([[[0.0; M]; K_MAX]; K_MAX]),
             lo: M,
             drives: Vec::new(),
             blocks: Vec::with_capacity(blocks.len()),
@@ -462,7 +483,7 @@ impl Plan {
             if q != 0.0 {
                 p.drives[at].noisy = true;
                 let beta = table(d, h)?;
-                for (wk, bk) in p.weights[x].iter_mut().zip(&beta.beta) {
+                for (wk, bk) in weights[x].iter_mut().zip(&beta.beta) {
                     for (w, &b) in wk.iter_mut().zip(bk) {
                         *w += q * b;
                     }
@@ -472,7 +493,7 @@ impl Plan {
         }
         for (x, &qx) in q_nav.iter().enumerate() {
             if qx != 0.0 {
-                for (k, wk) in p.weights[x].iter_mut().enumerate() {
+                for (k, wk) in weights[x].iter_mut().enumerate() {
                     for (l, w) in wk.iter_mut().enumerate() {
                         *w += qx * (h / (k + l + 1) as f64);
                     }
@@ -480,14 +501,25 @@ impl Plan {
             }
         }
         p.lo = (0..3)
-            .find(|&x| p.weights[x][0][0] != 0.0)
+            .find(|&x| weights[x][0][0] != 0.0)
             .map_or(M, |x| 3 * x);
+        for (k, wk) in p.weights.iter_mut().enumerate() {
+            for (l, wl) in wk.iter_mut().enumerate() {
+                for (c, w) in wl.iter_mut().enumerate() {
+                    let v = weights[c / 3][k][l];
+                    *w = if k == l { 0.5 * v } else { v };
+                }
+            }
+        }
         Some(p)
     }
 }
 
-/// Plans by the bits of their key (h, Q_c's three navigation values, each sensor block's).
-type Plans = Vec<(Vec<u64>, Rc<Plan>)>;
+/// Length of a plan's key: h, Q_c's three navigation values, each sensor block's three
+/// (navigation block + 1, so that an absent block is 0, d, q).
+const PLAN_KEY: usize = 4 + 3 * MAX_DRIVES;
+/// Plans by the bits of their key.
+type Plans = Vec<([u64; PLAN_KEY], Rc<Plan>)>;
 
 thread_local! {
     static PLANS: RefCell<Plans> = const { RefCell::new(Vec::new()) };
@@ -495,11 +527,13 @@ thread_local! {
 
 /// The plan of the key, from the thread's cache or computed (None: too many drives).
 fn plan(h: f64, q_nav: &[f64; 3], blocks: &[BlockKey]) -> Option<Rc<Plan>> {
-    let mut key = Vec::with_capacity(4 + 3 * blocks.len());
-    key.push(h.to_bits());
-    key.extend(q_nav.iter().map(|x| x.to_bits()));
-    for &(x, d, q) in blocks {
-        key.extend([x as u64, d.to_bits(), q.to_bits()]);
+    let mut key = [0u64; PLAN_KEY];
+    key[0] = h.to_bits();
+    for (k, q) in key[1..4].iter_mut().zip(q_nav) {
+        *k = q.to_bits();
+    }
+    for (k, &(x, d, q)) in key[4..].chunks_exact_mut(3).zip(blocks) {
+        k.copy_from_slice(&[x as u64 + 1, d.to_bits(), q.to_bits()]);
     }
     PLANS.with(|p| {
         let mut p = p.borrow_mut();
@@ -578,8 +612,14 @@ pub(super) fn discretise(
             return None;
         }
         let col = |j: usize| &fs[j * n..j * n + m];
-        let hit = |x: usize| (s..s + 3).any(|j| col(j)[3 * x..3 * x + 3].iter().any(|&v| v != 0.0));
-        let x = match (hit(0), hit(1), hit(2)) {
+        // The block's three columns of B, block row by block row.
+        let mut hit = [0u64; 3];
+        for j in s..s + 3 {
+            for (x, c) in col(j).chunks_exact(3).enumerate() {
+                hit[x] |= bits(c);
+            }
+        }
+        let x = match (hit[0] != 0, hit[1] != 0, hit[2] != 0) {
             (false, false, false) => 3,
             (true, false, false) => 0,
             (false, true, false) => 1,
@@ -657,7 +697,10 @@ fn series(
     let (mut floor_psi, mut floor_alpha, mut floor_q) = (0.0, 0.0, 0.0);
     let mut converged = false;
     for k in 0..K_MAX {
-        if k > 0 {
+        if k == 1 {
+            // T_1 = A h: the product with T_0 = I, without its multiplications by 0 and 1.
+            a.scatter(&mut t[1], &mut phi_a);
+        } else if k > 1 {
             let (done, rest) = t.split_at_mut(k);
             a.mul_scaled(&done[k - 1], 1.0 / k as f64, &mut rest[0], &mut phi_a);
         }
@@ -714,14 +757,9 @@ fn series(
         }
         if lo < M {
             match lo {
-                0 => shell::<0>(&t[..], k, &plan.weights, &mut sh),
-                3 => shell::<3>(&t[..], k, &plan.weights, &mut sh),
-                _ => shell::<6>(&t[..], k, &plan.weights, &mut sh),
-            }
-            for (qr, sr) in qnn.iter_mut().zip(&sh) {
-                for (qv, &sv) in qr.iter_mut().zip(sr) {
-                    *qv += sv;
-                }
+                0 => shell::<0>(&t[..], k, &plan.weights, &mut sh, &mut qnn),
+                3 => shell::<3>(&t[..], k, &plan.weights, &mut sh, &mut qnn),
+                _ => shell::<6>(&t[..], k, &plan.weights, &mut sh, &mut qnn),
             }
             quiet = quiet
                 && (k == 0 || settled(sh.as_flattened(), qnn.as_flattened(), floor_q, &mut from_q));
