@@ -95,7 +95,7 @@ impl Table {
 }
 
 /// Series terms at most in [`chain`].
-const CHAIN_TERMS: usize = 48;
+const CHAIN_TERMS: usize = 30;
 /// Halvings at most in [`chain`] (|d h| up to 2^39): stiffer chains go the general way.
 const CHAIN_HALVINGS: u32 = 40;
 
