@@ -562,7 +562,7 @@ pub(super) fn discretise(
         return None;
     }
     let n = f.nrows();
-    if n <= M || (n - M) % 3 != 0 {
+    if n <= M || !(n - M).is_multiple_of(3) {
         return None;
     }
     let m = M;
@@ -634,7 +634,8 @@ pub(super) fn discretise(
                         cc += col(j)[3 * x + a] * col(j)[3 * x + c];
                     }
                     let id = if a == c { 1.0 } else { 0.0 };
-                    if !((cc - id).abs() <= ORTHO_TOL) {
+                    // (F is finite here: the caller has checked.)
+                    if (cc - id).abs() > ORTHO_TOL {
                         return None;
                     }
                 }
