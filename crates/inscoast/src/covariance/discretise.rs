@@ -610,6 +610,30 @@ mod tests {
     }
 
     #[test]
+    fn a_sensor_coupling_that_is_not_a_rotation_goes_the_general_way() {
+        // The block path sums the sensor blocks' Gram terms as if B_G B_Gᵀ were the identity
+        // on their navigation block (C_b^n orthogonal): a coupling 0.1 % off is refused
+        // and discretised the general way; without noise on the block it never enters a
+        // Gram term and the block path takes it, still matching the plain series.
+        use rand::SeedableRng;
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(13);
+        let (mut f, qc) = random_model(&mut rng, false);
+        for j in 9..12 {
+            for i in 0..9 {
+                f[(i, j)] *= 1.001;
+            }
+        }
+        assert!(blocks::discretise(&f, &qc, 1.0).is_none());
+        assert_close(&f, &qc, 1.0, discretise(&f, &qc, 1.0));
+        let mut quiet = qc.clone();
+        for j in 9..12 {
+            quiet[(j, j)] = 0.0;
+        }
+        let fast = blocks::discretise(&f, &quiet, 1.0).expect("a noise-free block is taken");
+        assert_close(&f, &quiet, 1.0, fast);
+    }
+
+    #[test]
     fn balanced_halving_matches_the_plain_series_on_random_error_models() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(12);

@@ -14,8 +14,10 @@
 //! γ̃_kl = h/(k + l + 1) the white drive's weights (∫₀ʰ s^(k+l) ds, rescaled like the
 //! others) and α̃_k, β̃_kl those of Q_d of the chain ẏ = d y, ċ₀ = y, ċ_k = c_(k−1) started at
 //! y = 1 (α_k = ∫₀ʰ c_k(s) e^(d s) ds, β_kl = ∫₀ʰ c_k(s) c_l(s) ds, c_k(s) being c_k at horizon
-//! s, times k! l!/h^(k+l)). The chain is computed at unit horizon, d h on its diagonal, by the
-//! general series (which halves for a stiff d h) once per (d, h) and kept per thread.
+//! s, times k! l!/h^(k+l)). The chain is computed at unit horizon, d h on its diagonal, by
+//! [`chain`] (its power series on a halved horizon, then doublings that add only positive
+//! terms) once per (d, h); the weights, which depend on h, Q_c and the time constants but
+//! not on the truth, once per such set ([`Plan`]); both are kept per thread.
 //!
 //! What makes one series serve both the white drives and the sensor states: in the error
 //! model Q_A is a constant per three-state block X of the navigation state (accelerometer
