@@ -318,7 +318,7 @@ pub fn discretise(f: &DMatrix<f64>, qc: &DMatrix<f64>, h_s: f64) -> (DMatrix<f64
 
 /// Index of the first of the trailing states that are driven by nothing but themselves
 /// (F's rows there hold only their diagonal entry).
-fn coupled_states(f: &DMatrix<f64>) -> usize {
+pub(super) fn coupled_states(f: &DMatrix<f64>) -> usize {
     // One past the lowest off-diagonal nonzero of any column.
     f.as_slice()
         .chunks_exact(f.nrows().max(1))

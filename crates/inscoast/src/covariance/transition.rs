@@ -122,18 +122,7 @@ impl Transition {
     pub(super) fn new(phi: &DMatrix<f64>) -> Self {
         let n = phi.nrows();
         let v = phi.as_slice();
-        // Below the last off-diagonal nonzero of any column, rows hold only their diagonal.
-        let m = v
-            .chunks_exact(n.max(1))
-            .enumerate()
-            .map(|(j, col)| {
-                col.iter()
-                    .enumerate()
-                    .rposition(|(i, &x)| i != j && x != 0.0)
-                    .map_or(0, |i| i + 1)
-            })
-            .max()
-            .unwrap_or(0);
+        let m = super::discretise::coupled_states(phi);
         let mut top = Vec::with_capacity(m * n);
         for col in v.chunks_exact(n.max(1)) {
             top.extend_from_slice(&col[..m]);

@@ -417,6 +417,16 @@ fn shell<const LO: usize>(t: &[Rows], k: usize, w: &ColumnWeights, out: &mut Row
     }
 }
 
+/// term = c · (columns x0..x0+3 of t), sum += term.
+fn add_columns(t: &Rows, x0: usize, c: f64, term: &mut [[f64; 3]; M], sum: &mut [[f64; 3]; M]) {
+    for ((s, o), r) in sum.iter_mut().zip(term.iter_mut()).zip(t) {
+        for a in 0..3 {
+            o[a] = r[x0 + a] * c;
+            s[a] += o[a];
+        }
+    }
+}
+
 /// Sensor blocks whose drives are summed at most (distinct navigation block and d).
 const MAX_DRIVES: usize = 8;
 /// Plans kept per thread.
@@ -725,13 +735,7 @@ fn series(
         {
             let x0 = 3 * dr.x;
             let mut term = [[0.0; 3]; M];
-            let c = dr.c[k];
-            for ((p, o), r) in ps.iter_mut().zip(term.iter_mut()).zip(tk) {
-                for a in 0..3 {
-                    o[a] = r[x0 + a] * c;
-                    p[a] += o[a];
-                }
-            }
+            add_columns(tk, x0, dr.c[k], &mut term, ps);
             quiet = quiet
                 && (k == 0
                     || settled(
@@ -741,13 +745,7 @@ fn series(
                         &mut from.0,
                     ));
             if dr.noisy {
-                let c = dr.alpha[k];
-                for ((p, o), r) in als.iter_mut().zip(term.iter_mut()).zip(tk) {
-                    for a in 0..3 {
-                        o[a] = r[x0 + a] * c;
-                        p[a] += o[a];
-                    }
-                }
+                add_columns(tk, x0, dr.alpha[k], &mut term, als);
                 quiet = quiet
                     && (k == 0
                         || settled(
