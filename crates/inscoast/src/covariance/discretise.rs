@@ -32,7 +32,6 @@
 //!   e^(f_ii h) and Q_c,ij h φ₁((f_ii + f_jj) h) with φ₁(x) = (eˣ − 1)/x; Φ's series runs
 //!   over the other rows only (a row of a product needs only that row of the left factor).
 
-use crate::math;
 use nalgebra::DMatrix;
 
 mod blocks;
@@ -73,14 +72,20 @@ fn exponent(x: f64) -> i32 {
 /// scale chosen to even out its off-diagonal row and column sums), stopping as soon as it
 /// is at most `enough`. Never more than ‖F‖₁, where the iteration starts (D = I).
 fn balanced_one_norm(f: &DMatrix<f64>, enough: f64) -> f64 {
-    let n = f.nrows();
     let mut a: Vec<f64> = f.iter().map(|x| x.abs()).collect();
+    balanced_abs_one_norm(&mut a, f.nrows(), enough)
+}
+
+/// [`balanced_one_norm`] of the matrix whose absolute values `a` holds (column-major,
+/// dimension n; scaled in place).
+#[inline]
+fn balanced_abs_one_norm(a: &mut [f64], n: usize, enough: f64) -> f64 {
     let norm = |a: &[f64]| {
         a.chunks_exact(n)
             .map(|c| c.iter().sum::<f64>())
             .fold(0.0, f64::max)
     };
-    let mut best = norm(&a);
+    let mut best = norm(a);
     let mut e = vec![0i32; n];
     for _ in 0..MAX_SWEEPS {
         if best <= enough {
@@ -117,7 +122,7 @@ fn balanced_one_norm(f: &DMatrix<f64>, enough: f64) -> f64 {
                 }
             }
         }
-        best = best.min(norm(&a));
+        best = best.min(norm(a));
         if !changed {
             break;
         }
@@ -256,7 +261,11 @@ fn accumulate(sum: &mut [f64], term: &[f64], floor: f64) -> bool {
 
 /// φ₁(x) = (eˣ − 1)/x, 1 at 0.
 fn phi1(x: f64) -> f64 {
-    if x == 0.0 { 1.0 } else { math::expm1(x) / x }
+    if x == 0.0 {
+        1.0
+    } else {
+        crate::math::expm1(x) / x
+    }
 }
 
 /// Rows of Φ and the block of Q_d of the trailing states `m..` (driven only by themselves)
@@ -271,7 +280,7 @@ fn decoupled(
 ) {
     let n = f.nrows();
     for i in m..n {
-        phi[(i, i)] = math::exp(f[(i, i)] * h);
+        phi[(i, i)] = crate::math::exp(f[(i, i)] * h);
         for j in m..n {
             qd[(i, j)] = qc[(i, j)] * h * phi1((f[(i, i)] + f[(j, j)]) * h);
         }
@@ -282,14 +291,26 @@ fn decoupled(
 /// NaN matrices, never a panic.
 pub fn discretise(f: &DMatrix<f64>, qc: &DMatrix<f64>, h_s: f64) -> (DMatrix<f64>, DMatrix<f64>) {
     let n = f.nrows();
-    let plain = one_norm(f) * h_s.abs();
-    let finite = |a: &DMatrix<f64>| a.as_slice().iter().all(|x| x.is_finite());
-    if !plain.is_finite() || !h_s.is_finite() || !finite(f) || !finite(qc) {
+    // x · 0 is ±0 for a finite x and NaN otherwise: one OR over the bits (sign shifted out)
+    // finds any non-finite entry without a branch per entry.
+    let finite = |a: &DMatrix<f64>| {
+        a.as_slice()
+            .iter()
+            .fold(0u64, |acc, &x| acc | ((x * 0.0).to_bits() << 1))
+            == 0
+    };
+    let nan = || {
         let nan = DMatrix::from_element(n, n, f64::NAN);
-        return (nan.clone(), nan);
+        (nan.clone(), nan)
+    };
+    if !h_s.is_finite() || !finite(f) || !finite(qc) {
+        return nan();
     }
     if let Some(out) = blocks::discretise(f, qc, h_s) {
         return out;
+    }
+    if !(one_norm(f) * h_s.abs()).is_finite() {
+        return nan();
     }
     let norm = balanced_one_norm(f, MAX_SERIES_NORM / h_s.abs()) * h_s.abs();
     general(f, qc, h_s, norm)
@@ -297,12 +318,19 @@ pub fn discretise(f: &DMatrix<f64>, qc: &DMatrix<f64>, h_s: f64) -> (DMatrix<f64
 
 /// Index of the first of the trailing states that are driven by nothing but themselves
 /// (F's rows there hold only their diagonal entry).
-fn coupled_states(f: &DMatrix<f64>) -> usize {
-    let n = f.nrows();
-    (0..n)
-        .rev()
-        .find(|&i| (0..n).any(|j| j != i && f[(i, j)] != 0.0))
-        .map_or(0, |i| i + 1)
+pub(super) fn coupled_states(f: &DMatrix<f64>) -> usize {
+    // One past the lowest off-diagonal nonzero of any column.
+    f.as_slice()
+        .chunks_exact(f.nrows().max(1))
+        .enumerate()
+        .map(|(j, col)| {
+            col.iter()
+                .enumerate()
+                .rposition(|(i, &x)| i != j && x != 0.0)
+                .map_or(0, |i| i + 1)
+        })
+        .max()
+        .unwrap_or(0)
 }
 
 /// The series with halving and doubling (module header) of finite input, `norm` being the
@@ -317,7 +345,7 @@ fn general(
     // Halvings needed to bring the balanced ‖F h‖ to MAX_SERIES_NORM; capped far beyond any
     // real use.
     let halvings = if norm > MAX_SERIES_NORM {
-        (math::log2(norm / MAX_SERIES_NORM).ceil() as u32).min(200)
+        (crate::math::log2(norm / MAX_SERIES_NORM).ceil() as u32).min(200)
     } else {
         0
     };
@@ -404,7 +432,7 @@ mod tests {
     /// A reference e^A by plain Taylor summation with scaling and squaring.
     fn expm_reference(a: &DMatrix<f64>) -> DMatrix<f64> {
         let n = a.nrows();
-        let s = (math::log2(one_norm(a).max(1e-300)).ceil().max(0.0) as i32) + 4;
+        let s = (crate::math::log2(one_norm(a).max(1e-300)).ceil().max(0.0) as i32) + 4;
         let b = a * 0.5f64.powi(s);
         let mut sum = DMatrix::identity(n, n);
         let mut term = DMatrix::identity(n, n);
@@ -474,14 +502,14 @@ mod tests {
         let qc = DMatrix::from_element(1, 1, q2);
         for &h in &[1e-3, 0.01, 1.0, 30.0] {
             let (phi, qd) = discretise(&f, &qc, h);
-            let e = math::exp(-h / tau);
+            let e = crate::math::exp(-h / tau);
             // Squaring k times multiplies the relative rounding by about 2^k (k = 8 at 30 s).
             assert!(
                 (phi[(0, 0)] - e).abs() <= 1e-13 * e,
                 "{h}: {} vs {e}",
                 phi[(0, 0)]
             );
-            let v = 0.5 * q2 * tau * -math::expm1(-2.0 * h / tau);
+            let v = 0.5 * q2 * tau * -crate::math::expm1(-2.0 * h / tau);
             assert!(
                 (qd[(0, 0)] - v).abs() <= 1e-14 * v,
                 "h = {h}: {} vs {v}",
@@ -514,8 +542,8 @@ mod tests {
         use nalgebra::Vector3;
         use rand::Rng;
         let mut p = model_description::Parameters {
-            gyro_gm_tau_s: math::pow(10f64, rng.random_range(-1.0..4.0)),
-            accel_gm_tau_s: math::pow(10f64, rng.random_range(-1.0..4.0)),
+            gyro_gm_tau_s: crate::math::pow(10.0, rng.random_range(-1.0..4.0)),
+            accel_gm_tau_s: crate::math::pow(10.0, rng.random_range(-1.0..4.0)),
             ..Default::default()
         };
         if all_blocks {
@@ -574,11 +602,35 @@ mod tests {
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(11);
         for case in 0..40 {
             let (f, qc) = random_model(&mut rng, case % 2 == 1);
-            let h = math::pow(10f64, rng.random_range(-2.0..0.5));
+            let h = crate::math::pow(10.0, rng.random_range(-2.0..0.5));
             let fast = blocks::discretise(&f, &qc, h)
                 .unwrap_or_else(|| panic!("case {case}: no block path at h = {h}"));
             assert_close(&f, &qc, h, fast);
         }
+    }
+
+    #[test]
+    fn a_sensor_coupling_that_is_not_a_rotation_goes_the_general_way() {
+        // The block path sums the sensor blocks' Gram terms as if B_G B_Gᵀ were the identity
+        // on their navigation block (C_b^n orthogonal): a coupling 0.1 % off is refused
+        // and discretised the general way; without noise on the block it never enters a
+        // Gram term and the block path takes it, still matching the plain series.
+        use rand::SeedableRng;
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(13);
+        let (mut f, qc) = random_model(&mut rng, false);
+        for j in 9..12 {
+            for i in 0..9 {
+                f[(i, j)] *= 1.001;
+            }
+        }
+        assert!(blocks::discretise(&f, &qc, 1.0).is_none());
+        assert_close(&f, &qc, 1.0, discretise(&f, &qc, 1.0));
+        let mut quiet = qc.clone();
+        for j in 9..12 {
+            quiet[(j, j)] = 0.0;
+        }
+        let fast = blocks::discretise(&f, &quiet, 1.0).expect("a noise-free block is taken");
+        assert_close(&f, &quiet, 1.0, fast);
     }
 
     #[test]
@@ -587,7 +639,7 @@ mod tests {
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(12);
         for case in 0..20 {
             let (f, qc) = random_model(&mut rng, case % 2 == 0);
-            let h = math::pow(10f64, rng.random_range(-2.0..0.5));
+            let h = crate::math::pow(10.0, rng.random_range(-2.0..0.5));
             let norm = balanced_one_norm(&f, 0.0) * h;
             // Never above the plain norm, never below the diagonal (which no similarity moves).
             let diag = (0..f.nrows()).fold(0.0f64, |a, i| a.max(f[(i, i)].abs()));

@@ -122,18 +122,7 @@ impl Transition {
     pub(super) fn new(phi: &DMatrix<f64>) -> Self {
         let n = phi.nrows();
         let v = phi.as_slice();
-        // Below the last off-diagonal nonzero of any column, rows hold only their diagonal.
-        let m = v
-            .chunks_exact(n.max(1))
-            .enumerate()
-            .map(|(j, col)| {
-                col.iter()
-                    .enumerate()
-                    .rposition(|(i, &x)| i != j && x != 0.0)
-                    .map_or(0, |i| i + 1)
-            })
-            .max()
-            .unwrap_or(0);
+        let m = super::discretise::coupled_states(phi);
         let mut top = Vec::with_capacity(m * n);
         for col in v.chunks_exact(n.max(1)) {
             top.extend_from_slice(&col[..m]);
@@ -254,7 +243,6 @@ impl Transition {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::math;
     use rand::{Rng, SeedableRng};
 
     /// The order of the module header as plain loops over the dense Φ.
@@ -344,7 +332,8 @@ mod tests {
         let mut a = DMatrix::<f64>::zeros(n, n);
         for j in 0..n {
             for i in j..n {
-                let x = rng.random_range(-1.0..1.0) * math::pow(10f64, rng.random_range(-6.0..6.0));
+                let x = rng.random_range(-1.0..1.0)
+                    * crate::math::pow(10.0, rng.random_range(-6.0..6.0));
                 a[(i, j)] = x;
                 a[(j, i)] = x;
             }
@@ -356,7 +345,7 @@ mod tests {
     fn random_phi(rng: &mut rand_xoshiro::Xoshiro256PlusPlus, n: usize, m: usize) -> DMatrix<f64> {
         DMatrix::from_fn(n, n, |i, j| {
             if i < m || i == j {
-                rng.random_range(-1.0..1.0) * math::pow(10f64, rng.random_range(-3.0..3.0))
+                rng.random_range(-1.0..1.0) * crate::math::pow(10.0, rng.random_range(-3.0..3.0))
             } else {
                 0.0
             }
