@@ -22,6 +22,29 @@ pub fn sin_cos(x_rad: f64) -> (f64, f64) {
     libm::sincos(x_rad)
 }
 
+/// `x.round()` (half away from zero, −0 kept) without a library call: the x86-64 baseline
+/// has no rounding instruction, so `f64::round` calls libm's, which costs about fifty
+/// instructions where the FMU rounds its step count once per step. Below 2⁵² the truncation
+/// through i64 and the fraction `x − t` are exact; from 2⁵² on (and for NaN, ±∞) `x` is
+/// its own rounding.
+#[inline]
+pub fn round(x: f64) -> f64 {
+    if x.is_nan() || x.abs() >= 4_503_599_627_370_496.0 {
+        return x;
+    }
+    #[allow(clippy::cast_possible_truncation)] // |x| < 2⁵²
+    let t = x as i64 as f64;
+    let d = x - t;
+    let r = if d >= 0.5 {
+        t + 1.0
+    } else if d <= -0.5 {
+        t - 1.0
+    } else {
+        t
+    };
+    if r == 0.0 { 0.0f64.copysign(x) } else { r }
+}
+
 /// Φ(z), the standard normal cdf, accurate in both tails.
 #[inline]
 pub fn norm_cdf(z: f64) -> f64 {
@@ -185,6 +208,48 @@ mod tests {
             );
         }
         assert_eq!(erfc_inv(1.0), 0.0);
+    }
+
+    /// Bit for bit `f64::round` on halves, their neighbours, signed zeros, the 2⁵² edge,
+    /// huge values and non-finite ones, and on random magnitudes over the whole range.
+    #[test]
+    fn round_is_f64_round() {
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -2.5,
+            0.499_999_999_999_999_94,
+            f64::NAN,
+        ];
+        xs.extend([
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            4_503_599_627_370_495.5,
+            4_503_599_627_370_497.0,
+        ]);
+        xs.extend([
+            9_007_199_254_740_993.0,
+            -1e300,
+            1e-300,
+            -1e-310,
+            2.5e15 + 0.5,
+        ]);
+        let mut z = 0x1234_5678_9abc_def0u64;
+        for _ in 0..200_000 {
+            z = z
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            let m = (z >> 11) as f64 / (1u64 << 53) as f64;
+            let e = ((z >> 3) % 120) as i32 - 60;
+            let x = (m - 0.5) * 2f64.powi(e);
+            xs.extend([x, x.trunc() + 0.5, x.trunc() - 0.5]);
+        }
+        for x in xs {
+            assert_eq!(round(x).to_bits(), x.round().to_bits(), "{x:e}");
+        }
     }
 
     #[test]

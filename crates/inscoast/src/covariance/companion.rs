@@ -275,7 +275,7 @@ impl Companion {
         self.cache.lineage = None;
         let dt = self.s.model.dt_s;
         let x = duration_s / dt;
-        let r = x.round();
+        let r = crate::math::round(x);
         let (n, rem) = if (x - r).abs() <= 1e-9 * r.max(1.0) {
             (r as u64, 0.0)
         } else {

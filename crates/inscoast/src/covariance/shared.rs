@@ -8,7 +8,7 @@
 //! no result, only who pays for it. The memo holds at most [`MAX_BYTES`] of states; once
 //! full, new states are computed by each instance and not shared (memory stays bounded).
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
 
 use super::Persistent;
@@ -25,8 +25,10 @@ pub const MAX_BYTES: usize = 64 << 20;
 
 #[derive(Default)]
 struct Memo {
-    roots: HashMap<Vec<u64>, Lineage>,
-    steps: HashMap<(Lineage, StepKey), (Lineage, Arc<Persistent>)>,
+    // Fx rather than SipHash: a key is 29 words hashed at every step of every instance, and
+    // the keys are the FMU user's own truth, not adversarial input.
+    roots: FxHashMap<Vec<u64>, Lineage>,
+    steps: FxHashMap<(Lineage, StepKey), (Lineage, Arc<Persistent>)>,
     next: Lineage,
     bytes: usize,
 }

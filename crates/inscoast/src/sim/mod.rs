@@ -191,7 +191,7 @@ impl Simulation {
     /// Number of whole IMU samples that end at or before `t_s`.
     pub fn samples_at(&self, t_s: f64) -> u64 {
         let x = t_s / self.cfg.dt_s;
-        let r = x.round();
+        let r = crate::math::round(x);
         let n = if (x - r).abs() <= 1e-9 * r.max(1.0) {
             r
         } else {
