@@ -14,10 +14,12 @@
 //! **Gaussian draws** are `rand_distr`'s `StandardNormal` (Doornik's ZIGNOR ziggurat, 256
 //! layers, its layer table read out of `rand_distr` itself), with one difference: the wedge
 //! test's density and the tail's logarithms come from [`crate::math`], so that a draw is the
-//! same bits on every CPU (`rand_distr` calls the system's libm). The two agree on every draw
-//! of the tests here; they could differ only where the system's exp or ln rounds differently
-//! and the wedge comparison or a tail value falls within that last bit. [`LaneStreams`] draws for N runs at once: the ziggurat's first
-//! attempt (one u64 per lane, a table look-up, a multiply and a compare; accepted about
+//! same bits on every CPU (`rand_distr` calls the system's libm). The two consume the same
+//! words and agree on every draw of the tests here except a few beyond R = 3.65 in the
+//! tail, whose ln(U)/R differs in its last bits; a wedge decision could differ only where
+//! the comparison falls within exp's last bit.
+//!
+//! [`LaneStreams`] draws for N runs at once: the ziggurat's first attempt (one u64 per lane, a table look-up, a multiply and a compare; accepted about
 //! 99 % of the time) runs in all lanes together; a lane that rejects rewinds its counter by
 //! one step and draws the whole number again with the scalar ziggurat, so every lane yields exactly
 //! the draw a lone run ([`Streams`]) makes from the same stream.
