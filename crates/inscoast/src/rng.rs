@@ -19,10 +19,11 @@
 //! tail, whose ln(U)/R differs in its last bits; a wedge decision could differ only where
 //! the comparison falls within exp's last bit.
 //!
-//! [`LaneStreams`] draws for N runs at once: the ziggurat's first attempt (one u64 per lane, a table look-up, a multiply and a compare; accepted about
-//! 99 % of the time) runs in all lanes together; a lane that rejects rewinds its counter by
-//! one step and draws the whole number again with the scalar ziggurat, so every lane yields exactly
-//! the draw a lone run ([`Streams`]) makes from the same stream.
+//! [`LaneStreams`] draws for N runs at once: the ziggurat's first attempt (one u64 per lane,
+//! a table look-up, a multiply and a compare; accepted about 99 % of the time) runs in all
+//! lanes together; a lane that rejects rewinds its counter by one step and draws the whole
+//! number again with the scalar ziggurat, so every lane yields exactly the draw a lone run
+//! ([`Streams`]) makes from the same stream.
 //!
 //! # The change-of-measure seam
 //! Every standard normal of every source, for one run or for N lanes, is made by
