@@ -9,8 +9,9 @@
 //! `fma`, are correctly rounded). Clippy's `disallowed_methods` (each crate's `clippy.toml`)
 //! keeps the `f64` methods out of the model's code.
 //!
-//! Not here, because they are exact IEEE operations on every CPU: `sqrt`, `abs`, `powi`
-//! (repeated multiplication), `floor`, `round`, `to_radians`.
+//! Not here, because they give the same bits everywhere: `sqrt`, `abs`, `floor`, `round`
+//! (exact operations), `powi` (repeated multiplication), `to_radians`. [`round`] is here for
+//! speed only.
 
 pub use libm::{
     acos, asin, atan, atan2, cos, cosh, erfc, exp, expm1, hypot, log, log2, log10, pow, sin, sinh,
