@@ -6,7 +6,9 @@
 
 mod common;
 
-use common::{assert_one_line_error, bin, entries, ok, run, run_line, scratch, summary_without};
+use common::{
+    assert_one_line_error, bin, command_line, entries, ok, run, run_line, scratch, summary_without,
+};
 use inscoast::{ModelConfig, Parameters, Run};
 use std::sync::Arc;
 
@@ -197,25 +199,6 @@ fn every_simd_path_writes_the_same_summary_and_names_itself() {
     assert_one_line_error(&o, &["INSCOAST_SIMD", "neon", "sse2, avx2, avx512"]);
 }
 
-/// `v` with every object member named `key` removed, at any depth.
-fn without_key(mut v: serde_json::Value, key: &str) -> serde_json::Value {
-    match &mut v {
-        serde_json::Value::Object(m) => {
-            m.remove(key);
-            for (_, x) in m.iter_mut() {
-                *x = without_key(x.take(), key);
-            }
-        }
-        serde_json::Value::Array(a) => {
-            for x in a.iter_mut() {
-                *x = without_key(x.take(), key);
-            }
-        }
-        _ => {}
-    }
-    v
-}
-
 /// glibc's libm picks an FMA or a plain variant of sin, exp, atan … by the CPU it runs on,
 /// and the two differ in the last bit for about 5 in 10 000 arguments on this machine.
 /// `GLIBC_TUNABLES` hides FMA and AVX2 from glibc as an older x86-64 would, and the SSE2
@@ -229,85 +212,50 @@ fn glibcs_cpu_specific_variants_change_no_number() {
     let d = scratch("libm");
     let outputs = |older_cpu: bool| -> Vec<(&'static str, String)> {
         let dir = d.join(if older_cpu { "older" } else { "this" });
-        std::fs::create_dir_all(&dir).unwrap();
-        let run = |args: &[&str]| {
-            let mut cmd = bin();
-            if older_cpu {
-                cmd.env("GLIBC_TUNABLES", "glibc.cpu.hwcaps=-AVX2,-FMA")
-                    .env("INSCOAST_SIMD", "sse2");
-            }
-            ok(cmd.args(args).output().unwrap())
-        };
-        let turn = ["--set", "truth_trajectory=1"];
         let (campaign, finals, integrity) = (
             dir.join("campaign"),
             dir.join("finals.json"),
             dir.join("integrity"),
         );
-        let (campaign, finals, integrity) = (
-            campaign.to_str().unwrap(),
-            finals.to_str().unwrap(),
-            integrity.to_str().unwrap(),
-        );
-        run(&[
-            &[
-                "campaign",
-                "--runs",
-                "16",
-                "--duration-s",
-                "60",
-                "--out",
-                campaign,
-                "--dump-final",
-                finals,
-            ][..],
-            &turn,
-        ]
-        .concat());
-        let cov = run(&[
-            &["covariance", "--duration-s", "60", "--interval-s", "0.5"][..],
-            &turn,
-        ]
-        .concat());
-        run(&[
-            "integrity",
-            "--runs",
-            "64",
-            "--duration-s",
-            "10",
-            "--no-figures",
-            "--out",
-            integrity,
-        ]);
-        let read = |p: std::path::PathBuf| std::fs::read_to_string(p).unwrap();
-        let json = |p: std::path::PathBuf, drop: &[&str]| {
-            let v = drop
-                .iter()
-                .fold(serde_json::from_str(&read(p)).unwrap(), |v, k| {
-                    without_key(v, k)
-                });
-            serde_json::to_string_pretty(&v).unwrap()
+        std::fs::create_dir_all(&dir).unwrap();
+        let run = |line: &str, paths: &[&std::path::Path]| {
+            let mut cmd = command_line(line, paths);
+            if older_cpu {
+                cmd.env("GLIBC_TUNABLES", "glibc.cpu.hwcaps=-AVX2,-FMA")
+                    .env("INSCOAST_SIMD", "sse2");
+            }
+            ok(cmd.output().unwrap())
         };
+        let turn = "--set truth_trajectory=1";
+        run(
+            &format!("campaign --runs 16 --duration-s 60 {turn} --out {{}} --dump-final {{}}"),
+            &[&campaign, &finals],
+        );
+        let cov = run(
+            &format!("covariance --duration-s 60 --interval-s 0.5 {turn}"),
+            &[],
+        );
+        // integrity.json holds no field of the invocation (those are in integrity_run.json).
+        run(
+            "integrity --runs 64 --duration-s 10 --no-figures --out {}",
+            &[&integrity],
+        );
+        let read = |p: std::path::PathBuf| std::fs::read_to_string(p).unwrap();
+        let summary = summary_without(
+            &campaign,
+            &["compute_time_s", "command", "simd_path", "simd_lanes"],
+        );
         vec![
-            ("finals.json", read(dir.join("finals.json"))),
+            ("finals.json", read(finals)),
             (
                 "campaign/timeseries.csv",
-                read(dir.join("campaign/timeseries.csv")),
+                read(campaign.join("timeseries.csv")),
             ),
-            (
-                "campaign/summary.json",
-                json(
-                    dir.join("campaign/summary.json"),
-                    &["compute_time_s", "command", "simd_path", "simd_lanes"],
-                ),
-            ),
+            ("campaign/summary.json", summary.to_string()),
             ("covariance's table", String::from_utf8(cov.stdout).unwrap()),
             (
                 "integrity/integrity.json",
-                json(
-                    dir.join("integrity/integrity.json"),
-                    &["compute_time_s", "simd_path", "simd_lanes"],
-                ),
+                read(integrity.join("integrity.json")),
             ),
         ]
     };

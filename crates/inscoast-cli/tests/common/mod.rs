@@ -18,10 +18,10 @@ pub fn run(args: &[&str]) -> Output {
     bin().args(args).output().expect("binary runs")
 }
 
-/// Runs `inscoast` with the whitespace-separated words of `line`, each word `{}` replaced by
-/// the next of `paths` (paths in the scratch directories have no spaces; they are passed as
-/// single arguments anyway).
-pub fn run_line(line: &str, paths: &[&Path]) -> Output {
+/// `inscoast` with the whitespace-separated words of `line`, each word `{}` replaced by the
+/// next of `paths` (paths in the scratch directories have no spaces; they are passed as
+/// single arguments anyway), not yet run.
+pub fn command_line(line: &str, paths: &[&Path]) -> Command {
     let mut paths = paths.iter();
     let mut cmd = bin();
     for word in line.split_whitespace() {
@@ -32,7 +32,12 @@ pub fn run_line(line: &str, paths: &[&Path]) -> Output {
         }
     }
     assert!(paths.next().is_none(), "more paths than {{}} in {line:?}");
-    cmd.output().expect("binary runs")
+    cmd
+}
+
+/// Runs [`command_line`].
+pub fn run_line(line: &str, paths: &[&Path]) -> Output {
+    command_line(line, paths).output().expect("binary runs")
 }
 
 /// `o`, after checking that it succeeded (stderr shown otherwise).
