@@ -318,9 +318,8 @@ impl Instance {
                 .sim
                 .as_mut()
                 .ok_or("internal: no model in StepComplete")?;
-            let samples = sim
-                .samples_at(end - start)
-                .saturating_sub(sim.run().samples_done());
+            let target = sim.samples_at(end - start);
+            let samples = target.saturating_sub(sim.run().samples_done());
             if !(end - start).is_finite() || samples > MAX_STEP_SAMPLES {
                 return Err(format!(
                     "communicationStepSize = {h_s} rejected: the step needs {} IMU samples, more than the {MAX_STEP_SAMPLES} one call performs (split it into shorter steps)",
@@ -332,7 +331,7 @@ impl Instance {
                 ));
             }
             sim.set_inputs(&core.inputs);
-            sim.advance_to(end - start).map_err(|e| e.to_string())?;
+            sim.advance_to_sample(target).map_err(|e| e.to_string())?;
             values::check_ins_finite(sim, &core.params, end)?;
             core.time_s = end;
             // Derived and checked on the first read, so a step nobody reads costs no more

@@ -27,6 +27,7 @@
 
 use crate::config::{ModelConfig, Trajectory};
 use crate::earth::{meridian_radius_m, transverse_radius_m};
+use crate::math;
 use crate::mechanization::NavState;
 use crate::run::RunBatch;
 use crate::simd::{Kernel, LaneArray, LaneCount, Lanes, SimdPath, SupportedLanes, dispatch};
@@ -107,10 +108,12 @@ impl CampaignSpec {
 }
 
 /// Number of whole IMU samples of period `dt_s` in `t_s`: the nearest integer when within
-/// 1e-9 of it, else the floor (the FMU's rule for communication points).
+/// 1e-9 of it, else the floor (the FMU's rule for communication points; it runs at every
+/// FMU step, hence [`math::round`]).
+#[inline]
 pub fn samples_in(t_s: f64, dt_s: f64) -> u64 {
     let x = t_s / dt_s;
-    let r = x.round();
+    let r = math::round(x);
     let n = if (x - r).abs() <= 1e-9 * r.max(1.0) {
         r
     } else {

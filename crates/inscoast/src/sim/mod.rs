@@ -188,16 +188,11 @@ impl Simulation {
         }
     }
 
-    /// Number of whole IMU samples that end at or before `t_s`.
+    /// Number of whole IMU samples that end at or before `t_s` (the campaign's rule,
+    /// [`crate::campaign::samples_in`]).
+    #[inline]
     pub fn samples_at(&self, t_s: f64) -> u64 {
-        let x = t_s / self.cfg.dt_s;
-        let r = crate::math::round(x);
-        let n = if (x - r).abs() <= 1e-9 * r.max(1.0) {
-            r
-        } else {
-            x.floor()
-        };
-        n.max(0.0) as u64
+        crate::campaign::samples_in(t_s, self.cfg.dt_s)
     }
 
     /// Communication step from the current time to `t_end_s`: GNSS logic at the start, then
@@ -210,7 +205,12 @@ impl Simulation {
                 "must be finite",
             ));
         }
-        let target = self.samples_at(t_end_s);
+        self.advance_to_sample(self.samples_at(t_end_s))
+    }
+
+    /// [`Simulation::advance_to`] the end of IMU sample `target` (counted from the start, as
+    /// [`Simulation::samples_at`] counts them), for a caller that has counted them already.
+    pub fn advance_to_sample(&mut self, target: u64) -> Result<(), ValueError> {
         let coast_from = if self.gnss_available {
             self.run.samples_done()
         } else {
