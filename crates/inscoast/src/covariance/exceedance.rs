@@ -10,11 +10,9 @@
 //! split where the integrand changes scale (the peak of φ and its ±σ₁ multiples, the edge
 //! s = |m₂| of the inner factor). Degenerate σ₂ = 0 and σ₁ = σ₂ = 0 are done exactly.
 
-use crate::math;
+use crate::math::{self, norm_cdf};
 use nalgebra::{Matrix2, Vector2};
 use std::f64::consts::{FRAC_PI_2, PI};
-
-pub(crate) use crate::math::norm_cdf;
 
 /// P(|x| > `radius_m`) for a 2-D Gaussian with `mean` and covariance `cov` (m, m²).
 ///

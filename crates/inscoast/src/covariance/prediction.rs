@@ -2,10 +2,11 @@
 //! σ, means, the horizontal and vertical marginals, exceedance probabilities) and
 //! [`predict`], which runs one companion per source along a built-in trajectory.
 
-use super::exceedance::{norm_cdf, prob_outside_circle};
+use super::exceedance::prob_outside_circle;
 use super::model::{E, R, TruthPoint, V};
 use super::{Companion, HORIZON_S};
 use crate::config::{ModelConfig, Trajectory};
+use crate::math::norm_cdf;
 use crate::mechanization::NavState;
 use crate::source::{Source, SourceSet};
 use model_description::ValueError;

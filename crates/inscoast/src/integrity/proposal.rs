@@ -19,9 +19,6 @@ use crate::math;
 use crate::source::N_SOURCES;
 use model_description::ValueError;
 
-/// Standard normal upper tail Φ(−β).
-pub(crate) use crate::math::norm_sf as upper_tail;
-
 /// One mixture component: the design-point shift for direction `u` at crossing time `m`.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Component {
@@ -148,7 +145,7 @@ impl Proposal {
                         half_norm2: 0.5 * beta * beta,
                         ln_w: 0.0,
                     },
-                    upper_tail(beta),
+                    math::norm_sf(beta),
                 ));
             }
             if comps.is_empty() || best_beta > MAX_BETA {
