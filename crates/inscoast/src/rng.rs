@@ -164,9 +164,11 @@ struct Squeeze {
 impl Squeeze {
     const MARGIN: f64 = 1e-12;
 
-    fn of_layer(x_hi: f64, x_lo: f64) -> Self {
-        let phi = |t: f64| math::exp(-t * t / 2.0);
+    /// The bounds over the layer between `x_lo` and `x_hi`, whose density values there are
+    /// `f_lo` = φ(x_hi) and `f_hi` = φ(x_lo) (the table's).
+    fn of_layer(x_hi: f64, x_lo: f64, f_lo: f64, f_hi: f64) -> Self {
         let mid = 0.5 * (x_hi + x_lo);
+        let f_mid = math::exp(-mid * mid / 2.0);
         let curvature = if x_lo >= 1.0 {
             1
         } else if x_hi <= 1.0 {
@@ -177,11 +179,11 @@ impl Squeeze {
         Self {
             curvature,
             x_lo,
-            f_hi: phi(x_lo),
-            chord_slope: (phi(x_hi) - phi(x_lo)) / (x_hi - x_lo),
+            f_hi,
+            chord_slope: (f_lo - f_hi) / (x_hi - x_lo),
             mid,
-            f_mid: phi(mid),
-            tangent_slope: -mid * phi(mid),
+            f_mid,
+            tangent_slope: -mid * f_mid,
         }
     }
 
@@ -210,19 +212,30 @@ fn zig_tables() -> &'static ZigTables {
     static T: OnceLock<ZigTables> = OnceLock::new();
     T.get_or_init(|| {
         let x = ziggurat_x();
+        let f = x.map(|xi| math::exp(-xi * xi / 2.0));
         ZigTables {
             x,
-            f: x.map(|xi| math::exp(-xi * xi / 2.0)),
+            f,
             pairs: std::array::from_fn(|i| [x[i], x[i + 1]]),
             squeeze: std::array::from_fn(|i| {
                 if i == 0 {
                     Squeeze::default()
                 } else {
-                    Squeeze::of_layer(x[i], x[i + 1])
+                    Squeeze::of_layer(x[i], x[i + 1], f[i], f[i + 1])
                 }
             }),
         }
     })
+}
+
+/// The ziggurat's first attempt from one word: the layer i (low 8 bits), the uniform u on
+/// [−1, 1) (top 52 bits) and the candidate x = u·x_i, accepted when |x| < x_{i+1}.
+#[inline(always)]
+fn first_attempt(bits: u64, x_tab: &[f64; 257]) -> (usize, f64, f64) {
+    let i = (bits & 0xff) as usize;
+    // A float in [2, 4) from the top 52 bits, minus 3: uniform on [−1, 1).
+    let u = f64::from_bits((bits >> 12) | (1024 << 52)) - 3.0;
+    (i, u, u * x_tab[i])
 }
 
 /// One standard normal draw from `rng`: Doornik's ZIGNOR exactly as `rand_distr`'s
@@ -235,11 +248,7 @@ fn zignor<R: Rng>(rng: &mut R, tabs: &ZigTables) -> f64 {
     // The tail starts at R = x₁.
     let r = x_tab[1];
     loop {
-        let bits = rng.next_u64();
-        let i = (bits & 0xff) as usize;
-        // A float in [2, 4) from the top 52 bits, minus 3: uniform on [−1, 1).
-        let u = f64::from_bits((bits >> 12) | (1024 << 52)) - 3.0;
-        let x = u * x_tab[i];
+        let (i, u, x) = first_attempt(rng.next_u64(), x_tab);
         if x.abs() < x_tab[i + 1] {
             return x;
         }
@@ -292,11 +301,7 @@ fn standard_normals_on<const N: usize>(
             let mut reject = [false; N];
             for l in 0..N {
                 counters[l] = counters[l].wrapping_add(GAMMA);
-                let bits = mix64(counters[l]);
-                let i = (bits & 0xff) as usize;
-                // A float in [2, 4) from the top 52 bits, minus 3: uniform on [−1, 1).
-                let u = f64::from_bits((bits >> 12) | (1024 << 52)) - 3.0;
-                let x = u * x_tab[i];
+                let (i, _, x) = first_attempt(mix64(counters[l]), x_tab);
                 z[l] = x;
                 reject[l] = x.abs() >= x_tab[i + 1];
             }
