@@ -41,6 +41,7 @@
 
 use std::cell::RefCell;
 use std::rc::Rc;
+use std::thread::LocalKey;
 
 use nalgebra::DMatrix;
 
@@ -240,28 +241,42 @@ fn chain(x: f64) -> Option<([f64; K_MAX], [f64; K_MAX], Weights)> {
     Some((c, alpha, beta))
 }
 
-/// Tables by the bits of (d, h).
-type Tables = Vec<((u64, u64), Rc<Table>)>;
+/// A thread's small cache: values by the exact bits of what they were computed from, at
+/// most a fixed number, the oldest dropped first.
+type Cache<K, V> = RefCell<Vec<(K, Rc<V>)>>;
+
+/// The value of `key` from `cache` (at most `cap` entries), or made by `make` and kept;
+/// `None` from `make` is returned and not kept.
+fn cached<K: PartialEq, V>(
+    cache: &'static LocalKey<Cache<K, V>>,
+    cap: usize,
+    key: K,
+    make: impl FnOnce() -> Option<V>,
+) -> Option<Rc<V>> {
+    cache.with(|c| {
+        let mut c = c.borrow_mut();
+        if let Some((_, v)) = c.iter().find(|(k, _)| *k == key) {
+            return Some(v.clone());
+        }
+        let v = Rc::new(make()?);
+        if c.len() == cap {
+            c.remove(0);
+        }
+        c.push((key, v.clone()));
+        Some(v)
+    })
+}
 
 thread_local! {
-    static TABLES: RefCell<Tables> = const { RefCell::new(Vec::new()) };
+    /// Tables by the bits of (d, h).
+    static TABLES: Cache<(u64, u64), Table> = const { RefCell::new(Vec::new()) };
 }
 
 /// The table of (d, h), from the thread's cache (keyed by the exact bits) or computed (None:
 /// d h too stiff).
 fn table(d: f64, h: f64) -> Option<Rc<Table>> {
-    let key = (d.to_bits(), h.to_bits());
-    TABLES.with(|t| {
-        let mut t = t.borrow_mut();
-        if let Some((_, tab)) = t.iter().find(|(k, _)| *k == key) {
-            return Some(tab.clone());
-        }
-        let tab = Rc::new(Table::new(d, h)?);
-        if t.len() == MAX_TABLES {
-            t.remove(0);
-        }
-        t.push((key, tab.clone()));
-        Some(tab)
+    cached(&TABLES, MAX_TABLES, (d.to_bits(), h.to_bits()), || {
+        Table::new(d, h)
     })
 }
 
@@ -530,11 +545,9 @@ impl Plan {
 /// Length of a plan's key: h, Q_c's three navigation values, each sensor block's three
 /// (navigation block + 1, so that an absent block is 0, d, q).
 const PLAN_KEY: usize = 4 + 3 * MAX_DRIVES;
-/// Plans by the bits of their key.
-type Plans = Vec<([u64; PLAN_KEY], Rc<Plan>)>;
-
 thread_local! {
-    static PLANS: RefCell<Plans> = const { RefCell::new(Vec::new()) };
+    /// Plans by the bits of their key.
+    static PLANS: Cache<[u64; PLAN_KEY], Plan> = const { RefCell::new(Vec::new()) };
 }
 
 /// The plan of the key, from the thread's cache or computed (None: too many drives).
@@ -547,18 +560,7 @@ fn plan(h: f64, q_nav: &[f64; 3], blocks: &[BlockKey]) -> Option<Rc<Plan>> {
     for (k, &(x, d, q)) in key[4..].chunks_exact_mut(3).zip(blocks) {
         k.copy_from_slice(&[x as u64 + 1, d.to_bits(), q.to_bits()]);
     }
-    PLANS.with(|p| {
-        let mut p = p.borrow_mut();
-        if let Some((_, plan)) = p.iter().find(|(k, _)| *k == key) {
-            return Some(plan.clone());
-        }
-        let plan = Rc::new(Plan::new(h, q_nav, blocks)?);
-        if p.len() == MAX_PLANS {
-            p.remove(0);
-        }
-        p.push((key, plan.clone()));
-        Some(plan)
-    })
+    cached(&PLANS, MAX_PLANS, key, || Plan::new(h, q_nav, blocks))
 }
 
 /// Φ and Q_d of finite `f`, `qc` over `h` by the block path (module header), or `None` when
