@@ -14,6 +14,8 @@ use std::process::Command;
 /// Set in a child: the file its outputs go to.
 const CHILD_OUT: &str = "INSCOAST_TEST_CPU_VARIANT_OUT";
 const NAME: &str = "cpu_variants::outputs_do_not_depend_on_glibcs_cpu_variants";
+/// 0.01 s steps of the run: 60 s.
+const STEPS: usize = 6000;
 
 /// 60 s of the built-in turn with GNSS for the first 5 s, 0.01 s steps: every output after
 /// every step, as bit patterns.
@@ -25,7 +27,7 @@ fn turn_outputs() -> Vec<u64> {
     Common::enter_initialization_mode(&mut inst).unwrap();
     Common::exit_initialization_mode(&mut inst).unwrap();
     let mut all = Vec::new();
-    for k in 0..6000 {
+    for k in 0..STEPS {
         let gnss = k < 500;
         Common::set_boolean(&mut inst, &[vr("gnss_available")], &[gnss as i32]).unwrap();
         inst.do_step(k as f64 * 0.01, 0.01, true)
@@ -65,7 +67,7 @@ fn outputs_do_not_depend_on_glibcs_cpu_variants() {
     };
     let (this, older) = (child(false), child(true));
     let _ = std::fs::remove_dir_all(&dir);
-    let per_step = this.len() / 6000;
+    let per_step = this.len() / STEPS;
     assert!(per_step > 10 && this.len() == older.len());
     if let Some(i) = (0..this.len()).find(|&i| this[i] != older[i]) {
         let (step, row) = (i / per_step, i % per_step);
