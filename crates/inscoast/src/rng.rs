@@ -127,14 +127,13 @@ fn ziggurat_x() -> [f64; 257] {
     x
 }
 
-/// The ziggurat's layer edges, as the scalar loop reads them (`x`) and as the vector kernels
-/// do (`pairs[i]` = (x_i, x_{i+1}) side by side, both edges of a layer in one load).
+/// The ziggurat's layer edges and densities (x_i and x_{i+1}, neighbours, are what the vector
+/// kernels load in one 16-byte read).
 #[derive(Debug)]
 struct ZigTables {
     x: [f64; 257],
     /// The density at the layer edges, exp(−x_i²/2), for the wedge test.
     f: [f64; 257],
-    pairs: [[f64; 2]; 256],
     /// Per layer, linear bounds of the density that settle most wedge tests without `exp`.
     squeeze: [Squeeze; 256],
 }
@@ -216,7 +215,6 @@ fn zig_tables() -> &'static ZigTables {
         ZigTables {
             x,
             f,
-            pairs: std::array::from_fn(|i| [x[i], x[i + 1]]),
             squeeze: std::array::from_fn(|i| {
                 if i == 0 {
                     Squeeze::default()
@@ -295,7 +293,7 @@ fn standard_normals_on<const N: usize>(
 ) -> [f64; N] {
     let mut z = [0.0; N];
     let x_tab = &tabs.x;
-    let reject = match crate::simd::ziggurat_first(path, counters, &tabs.pairs, &mut z) {
+    let reject = match crate::simd::ziggurat_first(path, counters, &tabs.x, &mut z) {
         Some(r) => r,
         None => {
             let mut reject = [false; N];
@@ -335,7 +333,7 @@ fn standard_normals3_on<const N: usize>(
     counters: &mut [u64; N],
 ) -> [[f64; N]; 3] {
     let mut z = [[0.0; N]; 3];
-    let Some(reject) = crate::simd::ziggurat_first_k::<N, 3>(path, counters, &tabs.pairs, &mut z)
+    let Some(reject) = crate::simd::ziggurat_first_k::<N, 3>(path, counters, &tabs.x, &mut z)
     else {
         return std::array::from_fn(|_| standard_normals_on(path, tabs, source, counters));
     };

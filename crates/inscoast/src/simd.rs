@@ -285,18 +285,18 @@ const MIX2: u64 = 0x94D0_49BB_1331_11EB;
 /// where the path has them for `N` lanes (`None` otherwise: the caller runs its lane loop).
 /// Lane `l`: advance `counters[l]` by γ, mix it into 64 bits b, layer i = b & 255, uniform
 /// u = float(2 + (b >> 12)·2⁻⁵¹) − 3, candidate `z[l]` = u·x_i, and bit `l` of the result
-/// set where |z| ≥ x_{i+1} (the lane must be drawn again). `pairs[i]` is (x_i, x_{i+1}).
+/// set where |z| ≥ x_{i+1} (the lane must be drawn again). `x_tab` holds the 257 layer edges.
 /// Integer ops and one IEEE multiply, subtract and compare per lane: the same bits as the
 /// lane loop in [`crate::rng::standard_normals`].
 #[inline(always)]
 pub fn ziggurat_first<const N: usize>(
     path: VerifiedPath,
     counters: &mut [u64; N],
-    pairs: &[[f64; 2]; 256],
+    x_tab: &[f64; 257],
     z: &mut [f64; N],
 ) -> Option<u32> {
     let mut z3 = [[0.0; N]; 1];
-    let r = ziggurat_first_k::<N, 1>(path, counters, pairs, &mut z3)?;
+    let r = ziggurat_first_k::<N, 1>(path, counters, x_tab, &mut z3)?;
     *z = z3[0];
     Some(r[0])
 }
@@ -318,15 +318,15 @@ pub fn has_ziggurat_kernel<const N: usize>(path: VerifiedPath) -> bool {
 /// draw k leaves its later candidates meaningless (the real draw k consumes more words);
 /// the caller redraws that lane from draw k on.
 ///
-/// The table is read with one 16-byte load per lane (x_i and x_{i+1} side by side) and two
-/// shuffles per vector rather than with gather instructions: on the project's machine (an
-/// Ice Lake Xeon) two gathers per vector took about twice as long as these loads (gathers
-/// are microcoded on CPUs patched against gather data sampling).
+/// The table is read with one unaligned 16-byte load per lane (x_i and x_{i+1} are
+/// neighbours) and one unpack per vector rather than with gather instructions: on the
+/// project's machine (an Ice Lake Xeon) two gathers per vector took about twice as long as
+/// these loads (gathers are microcoded on CPUs patched against gather data sampling).
 #[inline(always)]
 pub fn ziggurat_first_k<const N: usize, const K: usize>(
     path: VerifiedPath,
     counters: &mut [u64; N],
-    pairs: &[[f64; 2]; 256],
+    x_tab: &[f64; 257],
     z: &mut [[f64; N]; K],
 ) -> Option<[u32; K]> {
     #[cfg(target_arch = "x86_64")]
@@ -337,22 +337,24 @@ pub fn ziggurat_first_k<const N: usize, const K: usize>(
             // `has_ziggurat_kernel`).
             return Some(unsafe {
                 match path.0 {
-                    SimdPath::Avx512 => first_attempt_avx512::<N, K>(counters, pairs, z),
-                    _ => first_attempt_avx2::<N, K>(counters, pairs, z),
+                    SimdPath::Avx512 => first_attempt_avx512::<N, K>(counters, x_tab, z),
+                    _ => first_attempt_avx2::<N, K>(counters, x_tab, z),
                 }
             });
         }
     }
-    let _ = (path, counters, pairs, z);
+    let _ = (path, counters, x_tab, z);
     None
 }
 
-/// (x_i, x_{i+1}) of four layers `i` (each < 256) as the vectors (x, x_next), lane order.
+/// (x_i, x_{i+1}) of four layers `i` (each < 256) as the vectors (x, x_next), lane order:
+/// one unaligned 16-byte load at x_i per lane (the two edges of a layer are neighbours in
+/// the table), ordered so that one unpack each puts x and x_next in lane order.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline]
 fn layer_pairs_x4(
-    pairs: &[[f64; 2]; 256],
+    x: &[f64; 257],
     i: std::arch::x86_64::__m256i,
 ) -> (std::arch::x86_64::__m256d, std::arch::x86_64::__m256d) {
     use std::arch::x86_64::*;
@@ -363,19 +365,36 @@ fn layer_pairs_x4(
         _mm_cvtsi128_si64(q1),
         _mm_extract_epi64::<1>(q1),
     ];
-    // Masked to the table: the caller's indices are below 256 already, so this changes
-    // nothing and keeps every load in bounds.
-    let load = |j: usize| {
-        let p = &pairs[(idx[j] & 0xff) as usize];
-        // SAFETY: `p` is two f64.
-        unsafe { _mm_loadu_pd(p.as_ptr()) }
-    };
-    let a = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(load(0)), load(1));
-    let b = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(load(2)), load(3));
-    // a = (x0, y0, x1, y1), b = (x2, y2, x3, y3); unpack gives (x0, x2, x1, x3).
-    let lo = _mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_unpacklo_pd(a, b));
-    let hi = _mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_unpackhi_pd(a, b));
-    (lo, hi)
+    // SAFETY: the index is below 256 (a byte), so x[l] and x[l + 1] are in the table.
+    let load = |j: usize| unsafe { _mm_loadu_pd(x.as_ptr().add(idx[j] as u8 as usize)) };
+    // (pair 0 | pair 2) and (pair 1 | pair 3).
+    let a = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(load(0)), load(2));
+    let b = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(load(1)), load(3));
+    (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b))
+}
+
+/// (x_i, x_{i+1}) of eight layers `i` (each < 256, one per 64-bit lane) as the vectors
+/// (x, x_next), lane order. The indices are packed to bytes and moved to one general
+/// register, from which each lane's byte addresses one unaligned 16-byte load at x_i (the
+/// two edges of a layer are neighbours in the table); the loads go into two vectors ordered
+/// so that one unpack each puts x and x_next in lane order. Lane extracts, cross-lane
+/// permutes and index arithmetic would take ports that the 512-bit work needs.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq")]
+#[inline]
+fn layer_pairs_x8(
+    x: &[f64; 257],
+    i: std::arch::x86_64::__m512i,
+) -> (std::arch::x86_64::__m512d, std::arch::x86_64::__m512d) {
+    use std::arch::x86_64::*;
+    let bytes = _mm_cvtsi128_si64(_mm512_cvtepi64_epi8(i)) as u64;
+    // SAFETY: the index is a byte, so x[l] and x[l + 1] are in the table.
+    let load = |j: u32| unsafe { _mm_loadu_pd(x.as_ptr().add((bytes >> (8 * j)) as u8 as usize)) };
+    // (pair 0, pair 2 | pair 4, pair 6) and (pair 1, pair 3 | pair 5, pair 7).
+    let half = |j: u32, k: u32| _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(load(j)), load(k));
+    let a = _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(half(0, 2)), half(4, 6));
+    let b = _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(half(1, 3)), half(5, 7));
+    (_mm512_unpacklo_pd(a, b), _mm512_unpackhi_pd(a, b))
 }
 
 /// [`ziggurat_first_k`] on AVX-512, eight lanes a vector (`N` a multiple of 8).
@@ -384,7 +403,7 @@ fn layer_pairs_x4(
 #[inline]
 fn first_attempt_avx512<const N: usize, const K: usize>(
     counters: &mut [u64; N],
-    pairs: &[[f64; 2]; 256],
+    x_tab: &[f64; 257],
     z: &mut [[f64; N]; K],
 ) -> [u32; K] {
     use std::arch::x86_64::*;
@@ -401,10 +420,7 @@ fn first_attempt_avx512<const N: usize, const K: usize>(
             b = _mm512_mullo_epi64(b, k(MIX2));
             b = _mm512_xor_si512(b, _mm512_srli_epi64::<31>(b));
             let i = _mm512_and_si512(b, k(0xff));
-            let (lo4, hi4) = layer_pairs_x4(pairs, _mm512_castsi512_si256(i));
-            let (lo4b, hi4b) = layer_pairs_x4(pairs, _mm512_extracti64x4_epi64::<1>(i));
-            let lo = _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(lo4), lo4b);
-            let hi = _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(hi4), hi4b);
+            let (lo, hi) = layer_pairs_x8(x_tab, i);
             let u = _mm512_sub_pd(
                 _mm512_castsi512_pd(_mm512_or_si512(_mm512_srli_epi64::<12>(b), k(1024 << 52))),
                 _mm512_set1_pd(3.0),
@@ -426,7 +442,7 @@ fn first_attempt_avx512<const N: usize, const K: usize>(
 #[inline]
 fn first_attempt_avx2<const N: usize, const K: usize>(
     counters: &mut [u64; N],
-    pairs: &[[f64; 2]; 256],
+    x_tab: &[f64; 257],
     z: &mut [[f64; N]; K],
 ) -> [u32; K] {
     use std::arch::x86_64::*;
@@ -450,7 +466,7 @@ fn first_attempt_avx2<const N: usize, const K: usize>(
             b = _mm256_xor_si256(b, _mm256_srli_epi64::<27>(b));
             b = mul(b, MIX2);
             b = _mm256_xor_si256(b, _mm256_srli_epi64::<31>(b));
-            let (lo, hi) = layer_pairs_x4(pairs, _mm256_and_si256(b, k(0xff)));
+            let (lo, hi) = layer_pairs_x4(x_tab, _mm256_and_si256(b, k(0xff)));
             let u = _mm256_sub_pd(
                 _mm256_castsi256_pd(_mm256_or_si256(_mm256_srli_epi64::<12>(b), k(1024 << 52))),
                 _mm256_set1_pd(3.0),
