@@ -4,13 +4,18 @@
 //! this CPU has (4 lanes SSE2, 8 lanes AVX2, 16 lanes AVX-512), reported per run-sample;
 //! `draws/<path>/twelve_normals`: only the twelve standard normal draws a run-sample of the
 //! study's sources makes (three per white-noise and Gauss–Markov source), in the same lanes,
-//! reported per run-sample: the generator's share of `batch/*/all_study_sources`.
+//! reported per run-sample: the generator's share of `batch/*/all_study_sources`;
+//! `draws/<path>/twelve_first_attempts` (AVX2, AVX-512): the vector kernel's first attempts
+//! of those draws alone, without redrawing the lanes that reject (the generator's floor).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use inscoast::RunBatch;
 use inscoast::Source;
-use inscoast::rng::{LaneStreams, Normals3, Streams};
-use inscoast::simd::{Kernel, LaneArray, LaneCount, Lanes, SimdPath, SupportedLanes, dispatch};
+use inscoast::rng::{LaneStreams, Normals3, Streams, stream_key, ziggurat_edges};
+use inscoast::simd::{
+    Kernel, LaneArray, LaneCount, Lanes, SimdPath, SupportedLanes, VerifiedPath, dispatch,
+    ziggurat_first_k,
+};
 use inscoast::{ModelConfig, Parameters, Run, SourceSet};
 use std::hint::black_box;
 use std::sync::Arc;
@@ -34,6 +39,14 @@ impl Kernel for Steps<'_> {
     }
 }
 
+/// The sources that draw three normals a sample in the study.
+const DRAWN: [Source; 4] = [
+    Source::GyroWhite,
+    Source::GyroGaussMarkov,
+    Source::AccelWhite,
+    Source::AccelGaussMarkov,
+];
+
 /// The twelve draws of `samples` run-samples in one batch of lanes on a path.
 struct Draws {
     samples: u64,
@@ -50,16 +63,47 @@ impl Kernel for Draws {
         let mut lanes = LaneStreams::<N>::from_runs(&streams);
         let mut acc = Lanes::<N>::from_array([0.0; N]);
         for _ in 0..self.samples {
-            for s in [
-                Source::GyroWhite,
-                Source::GyroGaussMarkov,
-                Source::AccelWhite,
-                Source::AccelGaussMarkov,
-            ] {
+            for s in DRAWN {
                 let v = lanes.normals3(s);
                 acc += v.x + v.y + v.z;
             }
         }
+        black_box(acc).to_array()[0]
+    }
+}
+
+/// Only the vector kernel's first attempts of the same twelve draws (four calls of three),
+/// rejected lanes left as they are: the generator's cost without its rejection path.
+struct FirstAttempts {
+    samples: u64,
+}
+
+impl Kernel for FirstAttempts {
+    type Output = f64;
+    #[inline(always)]
+    fn run<const N: usize>(self) -> f64
+    where
+        LaneCount<N>: SupportedLanes<N>,
+    {
+        let path = VerifiedPath::current();
+        let edges = ziggurat_edges();
+        let mut counters: [[u64; N]; 4] =
+            std::array::from_fn(|s| std::array::from_fn(|l| stream_key(1, l as u64, DRAWN[s])));
+        let mut z = [[0.0; N]; 3];
+        let mut acc = Lanes::<N>::from_array([0.0; N]);
+        let mut rejected = 0u32;
+        for _ in 0..self.samples {
+            for c in &mut counters {
+                let Some(r) = ziggurat_first_k::<N, 3>(path, c, edges, &mut z) else {
+                    return f64::NAN;
+                };
+                rejected |= r[0] | r[1] | r[2];
+                acc += Lanes::<N>::from_array(z[0])
+                    + Lanes::<N>::from_array(z[1])
+                    + Lanes::<N>::from_array(z[2]);
+            }
+        }
+        black_box(rejected);
         black_box(acc).to_array()[0]
     }
 }
@@ -108,6 +152,11 @@ fn bench(c: &mut Criterion) {
         g.bench_function(format!("draws/{path}/twelve_normals"), |b| {
             b.iter(|| dispatch(path, Draws { samples: SAMPLES }))
         });
+        if path != SimdPath::Sse2 {
+            g.bench_function(format!("draws/{path}/twelve_first_attempts"), |b| {
+                b.iter(|| dispatch(path, FirstAttempts { samples: SAMPLES }))
+            });
+        }
     }
     g.finish();
 }

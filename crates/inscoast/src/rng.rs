@@ -271,6 +271,12 @@ fn zignor<R: Rng>(rng: &mut R, tabs: &ZigTables) -> f64 {
     }
 }
 
+/// The ziggurat's 257 layer edges x_0 > x_1 = R > … > x_256 = 0: the table the vector
+/// kernel [`crate::simd::ziggurat_first_k`] reads (for benches of the kernel alone).
+pub fn ziggurat_edges() -> &'static [f64; 257] {
+    &zig_tables().x
+}
+
 /// `N` standard normal draws, lane `l` from the stream whose counter is `counters[l]`; the
 /// counters advance. Lane `l` is exactly the scalar ziggurat (`rand_distr`'s `StandardNormal`, see the
 /// module header) sampled from a SplitMix64 with that counter, whatever `N` is and whichever lanes reject. Inside
