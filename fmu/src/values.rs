@@ -146,18 +146,11 @@ pub(crate) fn check_ins_finite(sim: &Simulation, p: &Parameters, end_s: f64) -> 
         q.z,
         q.w,
     ];
-    if all_finite(state) {
+    if inscoast::math::all_finite(&state) {
         Ok(())
     } else {
         Err(ins_not_finite(p, end_s))
     }
-}
-
-/// Whether every value is finite, with one branch: x·0 is ±0 for a finite x and NaN for ±∞
-/// or NaN, so the sum of the products is zero exactly when all are finite.
-#[inline(always)]
-fn all_finite<const N: usize>(xs: [f64; N]) -> bool {
-    xs.map(|x| x * 0.0).iter().sum::<f64>() == 0.0
 }
 
 #[cold]
@@ -365,34 +358,6 @@ mod tests {
 
     fn vr(name: &str) -> u32 {
         model_description::by_name(name).unwrap().value_reference
-    }
-
-    /// The one-branch check agrees with `is_finite` on every position of every
-    /// non-finite value, and accepts the largest and smallest finite values.
-    #[test]
-    fn all_finite_is_is_finite_of_every_value() {
-        let finite = [
-            f64::MAX,
-            -f64::MAX,
-            f64::MIN_POSITIVE,
-            5e-324,
-            -0.0,
-            0.0,
-            1.0,
-        ];
-        for &x in &finite {
-            assert!(all_finite([x; 10]), "{x}");
-        }
-        for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
-            for i in 0..10 {
-                let mut xs = [f64::MAX; 10];
-                xs[i] = bad;
-                assert!(!all_finite(xs), "{bad} at {i}");
-                xs = [1.0; 10];
-                xs[i] = bad;
-                assert!(!all_finite(xs), "{bad} at {i}");
-            }
-        }
     }
 
     #[test]

@@ -46,6 +46,16 @@ pub fn round(x: f64) -> f64 {
     if r == 0.0 { 0.0f64.copysign(x) } else { r }
 }
 
+/// Whether every value is finite, with one branch: x·0 is ±0 for a finite x and NaN for ±∞
+/// or NaN, so the products' bits, sign shifted out, are all zero exactly when all are finite
+/// (an integer OR, which vectorises, unlike a sum of floats).
+#[inline]
+pub fn all_finite(xs: &[f64]) -> bool {
+    xs.iter()
+        .fold(0u64, |acc, &x| acc | ((x * 0.0).to_bits() << 1))
+        == 0
+}
+
 /// Φ(z), the standard normal cdf, accurate in both tails.
 #[inline]
 pub fn norm_cdf(z: f64) -> f64 {
@@ -250,6 +260,34 @@ mod tests {
         }
         for x in xs {
             assert_eq!(round(x).to_bits(), x.round().to_bits(), "{x:e}");
+        }
+    }
+
+    /// The one-branch check agrees with `is_finite` on every position of every
+    /// non-finite value, and accepts the largest and smallest finite values.
+    #[test]
+    fn all_finite_is_is_finite_of_every_value() {
+        let finite = [
+            f64::MAX,
+            -f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            -0.0,
+            0.0,
+            1.0,
+        ];
+        for &x in &finite {
+            assert!(all_finite(&[x; 10]), "{x}");
+        }
+        for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+            for i in 0..10 {
+                let mut xs = [f64::MAX; 10];
+                xs[i] = bad;
+                assert!(!all_finite(&xs), "{bad} at {i}");
+                xs = [1.0; 10];
+                xs[i] = bad;
+                assert!(!all_finite(&xs), "{bad} at {i}");
+            }
         }
     }
 

@@ -291,14 +291,7 @@ fn decoupled(
 /// NaN matrices, never a panic.
 pub fn discretise(f: &DMatrix<f64>, qc: &DMatrix<f64>, h_s: f64) -> (DMatrix<f64>, DMatrix<f64>) {
     let n = f.nrows();
-    // x · 0 is ±0 for a finite x and NaN otherwise: one OR over the bits (sign shifted out)
-    // finds any non-finite entry without a branch per entry.
-    let finite = |a: &DMatrix<f64>| {
-        a.as_slice()
-            .iter()
-            .fold(0u64, |acc, &x| acc | ((x * 0.0).to_bits() << 1))
-            == 0
-    };
+    let finite = |a: &DMatrix<f64>| crate::math::all_finite(a.as_slice());
     let nan = || {
         let nan = DMatrix::from_element(n, n, f64::NAN);
         (nan.clone(), nan)
