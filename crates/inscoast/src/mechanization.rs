@@ -254,8 +254,10 @@ fn faults(_: &ModelConfig) -> Faults {
 }
 
 /// The INS's step of configuration `cfg` for every lane (its terms, and a seeded defect in
-/// verification builds).
-#[inline]
+/// verification builds). Always inlined, so that it is compiled with the vector features of
+/// the SIMD path that calls it: a call out of a `#[target_feature]` function would run the
+/// baseline SSE2 code (the verification build's larger step was not inlined otherwise).
+#[inline(always)]
 pub(crate) fn ins_step_lanes<T: LaneF64>(
     st: &mut NavLanes<T>,
     f_b: &Vector3<T>,
