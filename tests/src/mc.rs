@@ -1,11 +1,14 @@
 //! Monte Carlo over runs with rayon, recording INS − truth at chosen times.
 //!
 //! Runs are independent and keyed by (seed, run index), so the collected numbers are the same
-//! whatever the thread pool; results are gathered in run order.
+//! whatever the thread pool; results are gathered in run order. [`monte_carlo`] steps them in
+//! the library's SIMD batches ([`errors_at_samples`], lane i the bits of run i alone: the library's
+//! tests and `determinism.rs` check that), because a verification build runs hundreds of
+//! thousands of runs; [`one_run`] steps one run alone.
 
 use inscoast::earth::Terms;
 use inscoast::mutation::Defect;
-use inscoast::{ModelConfig, NavErrors, Parameters, Run, Source, SourceSet};
+use inscoast::{ModelConfig, NavErrors, Parameters, Run, Source, SourceSet, errors_at_samples};
 use rayon::prelude::*;
 use std::sync::Arc;
 
@@ -146,12 +149,23 @@ pub fn record(run: &mut Run, cfg: &ModelConfig, times_s: &[f64]) -> Vec<NavError
         .collect()
 }
 
-/// Monte Carlo of runs `first..first + n` (in parallel, in the current rayon pool).
+/// Runs per rayon task of [`monte_carlo`] (a multiple of every path's lane count).
+const TASK_RUNS: u64 = 64;
+
+/// Monte Carlo of runs `first..first + n` (in parallel, in the current rayon pool, on the
+/// process's SIMD path).
 pub fn monte_carlo(cfg: &Arc<ModelConfig>, first: u64, n: u64, times_s: &[f64]) -> Samples {
-    let per_run: Vec<Vec<NavErrors>> = (first..first + n)
+    let ks: Vec<u64> = times_s.iter().map(|&t| samples_at(cfg, t)).collect();
+    let end = first + n;
+    let per_task: Vec<Vec<Vec<NavErrors>>> = (0..n.div_ceil(TASK_RUNS))
         .into_par_iter()
-        .map(|i| one_run(cfg, i, times_s))
+        .map(|t| {
+            let a = first + t * TASK_RUNS;
+            errors_at_samples(cfg, a..(a + TASK_RUNS).min(end), &ks)
+                .unwrap_or_else(|e| panic!("{e}"))
+        })
         .collect();
+    let per_run: Vec<&Vec<NavErrors>> = per_task.iter().flatten().collect();
     let at = (0..times_s.len())
         .map(|k| per_run.iter().map(|r| r[k]).collect())
         .collect();

@@ -13,6 +13,14 @@ fn full(p: &Parameters) -> Arc<ModelConfig> {
     Arc::new(ModelConfig::new(p).expect("defaults are valid"))
 }
 
+/// Every source on, along the coordinated turn.
+fn turn() -> Arc<ModelConfig> {
+    full(&Parameters {
+        truth_trajectory: 1,
+        ..Parameters::default()
+    })
+}
+
 /// Every source on, 96 runs to 1, 5 and 20 s, in pools of 1, 2 and 8 threads: bit-identical.
 #[test]
 fn same_seed_gives_identical_numbers_with_1_2_and_8_threads() {
@@ -34,15 +42,31 @@ fn same_seed_gives_identical_numbers_with_1_2_and_8_threads() {
     assert_ne!(results[0][2][0], results[0][2][1]);
 }
 
+/// The batched Monte Carlo the statistical checks use gives each run's bits alone: runs
+/// 5..42 (a range that starts and ends inside a batch) against `mc::one_run`, every source
+/// on, the coordinated turn.
+#[test]
+fn batched_monte_carlo_is_the_lone_runs_bit_for_bit() {
+    let cfg = turn();
+    let times = [0.01, 3.0, 20.0];
+    let batched = monte_carlo(&cfg, 5, 37, &times);
+    for (j, run) in (5..42).enumerate() {
+        let alone = mc::one_run(&cfg, run, &times);
+        for (k, e) in alone.iter().enumerate() {
+            assert!(
+                batched.at[k][j] == *e,
+                "run {run} at {} s differs",
+                times[k]
+            );
+        }
+    }
+}
+
 /// One run stepped sample by sample, in one call, in uneven chunks, and through a
 /// save/restore in the middle: identical errors, bit for bit.
 #[test]
 fn a_run_does_not_depend_on_how_it_is_stepped_or_checkpointed() {
-    let p = Parameters {
-        truth_trajectory: 1,
-        ..Parameters::default()
-    };
-    let cfg = full(&p);
+    let cfg = turn();
     let mut a = Run::new(cfg.clone(), 7);
     for _ in 0..2000 {
         a.step();

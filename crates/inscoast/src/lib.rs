@@ -79,7 +79,7 @@ pub use covariance::{NavMoments, Prediction, predict};
 pub use imu_error::{ImuErrors, ImuLanes, TriadErrors};
 pub use imu_spec::{PRESETS, Preset, preset};
 pub use model_description::{Parameters, Value, ValueError};
-pub use run::{NavErrors, Run, RunBatch, RunState};
+pub use run::{NavErrors, Run, RunBatch, RunState, errors_at_samples};
 pub use sim::Simulation;
 pub use simd::SimdPath;
 pub use source::{N_SOURCES, Source, SourceSet};

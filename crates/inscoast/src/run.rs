@@ -355,10 +355,85 @@ where
     }
 }
 
+/// The errors of runs `runs` of `cfg` after `samples[k]` IMU samples (increasing), for every
+/// k: `out[run - runs.start][k]`. Stepped on the current thread in [`RunBatch`]es of the
+/// process's SIMD path ([`crate::simd::process_path`]), so each run's numbers are its bits
+/// alone; compiled here, at the library's optimisation, whoever calls it.
+pub fn errors_at_samples(
+    cfg: &Arc<ModelConfig>,
+    runs: std::ops::Range<u64>,
+    samples: &[u64],
+) -> Result<Vec<Vec<NavErrors>>, model_description::ValueError> {
+    if let Some(w) = samples.windows(2).find(|w| w[0] > w[1]) {
+        return Err(model_description::ValueError::new(
+            "samples",
+            format!("{} then {}", w[0], w[1]),
+            "must not decrease",
+        ));
+    }
+    let path = crate::simd::process_path()?;
+    Ok(crate::simd::dispatch(path, ErrorsAt { cfg, runs, samples }))
+}
+
+/// The work of [`errors_at_samples`] for one SIMD path.
+struct ErrorsAt<'a> {
+    cfg: &'a Arc<ModelConfig>,
+    runs: std::ops::Range<u64>,
+    samples: &'a [u64],
+}
+
+impl crate::simd::Kernel for ErrorsAt<'_> {
+    type Output = Vec<Vec<NavErrors>>;
+    #[inline(always)]
+    fn run<const N: usize>(self) -> Self::Output
+    where
+        LaneCount<N>: SupportedLanes<N>,
+    {
+        let mut out = Vec::with_capacity(self.runs.end.saturating_sub(self.runs.start) as usize);
+        let mut g = self.runs.start;
+        while g < self.runs.end {
+            let live = ((self.runs.end - g) as usize).min(N);
+            // Lanes past the last run repeat it; their results are dropped.
+            let idx = std::array::from_fn(|i| g + i.min(live - 1) as u64);
+            let mut batch = RunBatch::<N>::new(self.cfg.clone(), idx);
+            let mut lanes = vec![Vec::with_capacity(self.samples.len()); live];
+            for &k in self.samples {
+                batch.step_n(k - batch.samples_done());
+                for (i, l) in lanes.iter_mut().enumerate() {
+                    l.push(batch.errors(i));
+                }
+            }
+            out.extend(lanes);
+            g += live as u64;
+        }
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use model_description::Parameters;
+
+    /// `errors_at_samples` refuses sample counts that decrease, naming them, and otherwise
+    /// gives run i's errors alone (a range that ends inside a batch).
+    #[test]
+    fn errors_at_samples_checks_its_counts_and_gives_the_lone_runs() {
+        let cfg = Arc::new(ModelConfig::new(&Parameters::default()).unwrap());
+        let e = errors_at_samples(&cfg, 0..3, &[5, 4])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("samples") && e.contains("5 then 4"), "{e}");
+        let got = errors_at_samples(&cfg, 3..22, &[0, 7, 7, 30]).unwrap();
+        assert_eq!(got.len(), 19);
+        for (j, r) in (3..22).enumerate() {
+            let mut run = Run::new(cfg.clone(), r);
+            for (k, n) in [0, 7, 7, 30].into_iter().enumerate() {
+                run.step_n(n - run.samples_done());
+                assert!(got[j][k] == run.errors(), "run {r}, count {n}");
+            }
+        }
+    }
 
     /// Lane i of a batch of 4, 8 or 16 is run i alone, in either half of a 16-lane batch.
     #[test]
