@@ -483,17 +483,32 @@ fn first_attempt_avx2<const N: usize, const K: usize>(
     reject
 }
 
+// The two entry points live in modules of their own: rustc places each instantiation of a
+// generic function in the code-generation unit of the module that defines it, so in one
+// module every kernel's AVX-512 and AVX2 copies (the largest functions of the crate) would be
+// optimised in one unit, one core after the other.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq,avx512vl")]
-fn run_avx512<K: Kernel>(k: K) -> K::Output {
-    k.run::<16>()
+mod avx512_entry {
+    use super::Kernel;
+
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+    pub(super) fn run_avx512<K: Kernel>(k: K) -> K::Output {
+        k.run::<16>()
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn run_avx2<K: Kernel>(k: K) -> K::Output {
-    k.run::<8>()
+mod avx2_entry {
+    use super::Kernel;
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn run_avx2<K: Kernel>(k: K) -> K::Output {
+        k.run::<8>()
+    }
 }
+
+#[cfg(target_arch = "x86_64")]
+use {avx2_entry::run_avx2, avx512_entry::run_avx512};
 
 #[cfg(test)]
 mod tests {
