@@ -49,6 +49,31 @@ pub fn init_font() -> Result<()> {
     Ok(())
 }
 
+/// Draws a figure into an RGB buffer of `size` (px) with `paint` and writes it to `path` as
+/// an 8-bit RGB PNG (adaptive filtering, default compression). The `png` crate encodes it
+/// directly: plotters' own file backend would bring the whole `image` crate and its codecs.
+pub fn png<F>(path: &Path, size: (u32, u32), paint: F) -> Result<()>
+where
+    F: FnOnce(DrawingArea<BitMapBackend<'_>, Shift>) -> Result<()>,
+{
+    let (w, h) = size;
+    let mut rgb = vec![0u8; w as usize * h as usize * 3];
+    paint(BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area())?;
+    let shown = path.display();
+    let file = std::fs::File::create(path).map_err(|e| anyhow!("{shown}: cannot create: {e}"))?;
+    let mut enc = ::png::Encoder::new(std::io::BufWriter::new(file), w, h);
+    enc.set_color(::png::ColorType::Rgb);
+    enc.set_depth(::png::BitDepth::Eight);
+    enc.set_adaptive_filter(::png::AdaptiveFilterType::Adaptive);
+    let mut writer = enc
+        .write_header()
+        .map_err(|e| anyhow!("{shown}: cannot write: {e}"))?;
+    writer
+        .write_image_data(&rgb)
+        .and_then(|()| writer.finish())
+        .map_err(|e| anyhow!("{shown}: cannot write: {e}"))
+}
+
 /// A plotters result as this tool's error: "drawing: " and what plotters says.
 pub fn drawing<T, E: std::fmt::Display>(r: std::result::Result<T, E>) -> Result<T> {
     r.map_err(|e| anyhow!("drawing: {e}"))
@@ -624,7 +649,7 @@ pub fn reproduce_figures(dir: &Path, results: &[ScenarioResult]) -> Result<Vec<S
                 if svg {
                     Ok(())
                 } else {
-                    runs_figure(BitMapBackend::new(p, size).into_drawing_area(), r)
+                    png(p, size, |a| runs_figure(a, r))
                 }
             }),
         ));
@@ -634,7 +659,7 @@ pub fn reproduce_figures(dir: &Path, results: &[ScenarioResult]) -> Result<Vec<S
                 if svg {
                     ned_figure(SVGBackend::new(p, (1500, 520)).into_drawing_area(), r)
                 } else {
-                    ned_figure(BitMapBackend::new(p, (1500, 520)).into_drawing_area(), r)
+                    png(p, (1500, 520), |a| ned_figure(a, r))
                 }
             }),
         ));
@@ -652,11 +677,7 @@ pub fn reproduce_figures(dir: &Path, results: &[ScenarioResult]) -> Result<Vec<S
                         g,
                     )
                 } else {
-                    attitude_vs_gyro_figure(
-                        BitMapBackend::new(p, (1300, 800)).into_drawing_area(),
-                        a,
-                        g,
-                    )
+                    png(p, (1300, 800), |area| attitude_vs_gyro_figure(area, a, g))
                 }
             }),
         ));
@@ -667,10 +688,7 @@ pub fn reproduce_figures(dir: &Path, results: &[ScenarioResult]) -> Result<Vec<S
             if svg {
                 overview_figure(SVGBackend::new(p, (1300, 800)).into_drawing_area(), results)
             } else {
-                overview_figure(
-                    BitMapBackend::new(p, (1300, 800)).into_drawing_area(),
-                    results,
-                )
+                png(p, (1300, 800), |a| overview_figure(a, results))
             }
         }),
     ));

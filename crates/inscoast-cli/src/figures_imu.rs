@@ -40,7 +40,7 @@ macro_rules! twice {
     ($dir:expr, $stem:expr, $size:expr, $f:ident, $($arg:expr),*) => {{
         let png = format!("{}.png", $stem);
         let svg = format!("{}.svg", $stem);
-        $f(BitMapBackend::new(&$dir.join(&png), $size).into_drawing_area(), $($arg),*)?;
+        crate::figures::png(&$dir.join(&png), $size, |a| $f(a, $($arg),*))?;
         $f(SVGBackend::new(&$dir.join(&svg), $size).into_drawing_area(), $($arg),*)?;
         vec![png, svg]
     }};

@@ -242,18 +242,12 @@ fn protection<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, doc: &IntegrityD
 pub fn draw(dir: &Path, doc: &IntegrityDoc) -> Result<Vec<String>> {
     let size = (1300, 850);
     let (e, p) = ("integrity_exceedance", "integrity_protection_levels");
-    exceedance(
-        BitMapBackend::new(&dir.join(format!("{e}.png")), size).into_drawing_area(),
-        doc,
-    )?;
+    crate::figures::png(&dir.join(format!("{e}.png")), size, |a| exceedance(a, doc))?;
     exceedance(
         SVGBackend::new(&dir.join(format!("{e}.svg")), size).into_drawing_area(),
         doc,
     )?;
-    protection(
-        BitMapBackend::new(&dir.join(format!("{p}.png")), size).into_drawing_area(),
-        doc,
-    )?;
+    crate::figures::png(&dir.join(format!("{p}.png")), size, |a| protection(a, doc))?;
     protection(
         SVGBackend::new(&dir.join(format!("{p}.svg")), size).into_drawing_area(),
         doc,
