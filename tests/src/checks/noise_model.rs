@@ -101,7 +101,7 @@ pub fn allan_deviation(
     n: usize,
     alpha: f64,
 ) -> Verdict {
-    use inscoast::stats::{overlapping_allan_variance, students_t_quantile};
+    use inscoast::stats::{overlapping_allan_variances, students_t_quantile};
     use rayon::prelude::*;
     let names: Vec<&str> = sources.iter().map(|s| s.name()).collect();
     let mut v = Verdict::new(format!(
@@ -142,8 +142,9 @@ pub fn allan_deviation(
     let est: Vec<Vec<f64>> = series
         .par_iter()
         .map(|y| {
-            ms.iter()
-                .map(|&m| overlapping_allan_variance(y, m).expect("long enough"))
+            overlapping_allan_variances(y, &ms)
+                .into_iter()
+                .map(|a| a.expect("long enough"))
                 .collect()
         })
         .collect();

@@ -74,13 +74,19 @@ pub fn fit_line(x: &[f64], y: &[f64]) -> Option<LineFit> {
 
 /// Overlapping Allan variance of the rate samples `y` (one per sample period) at a cluster
 /// of `m` samples: 1/(2 m² (N − 2m + 1)) Σ (x_{j+2m} − 2x_{j+m} + x_j)², x the running sum
-/// of y. `None` if m = 0 or the series has fewer than 2m samples.
+/// of y. `None` if m = 0 or the series has fewer than 2m samples. For several cluster sizes
+/// of one series, [`overlapping_allan_variances`] sums the series once.
 pub fn overlapping_allan_variance(y: &[f64], m: usize) -> Option<f64> {
+    overlapping_allan_variances(y, &[m])[0]
+}
+
+/// [`overlapping_allan_variance`] of `y` at each cluster size of `ms`, from one running sum.
+/// The squares are summed in four interleaved partial sums (term j into sum j mod 4, the
+/// four added as (s₀ + s₁) + (s₂ + s₃)): a fixed order, so the result depends on the data
+/// alone, and four independent additions per step instead of one long chain.
+pub fn overlapping_allan_variances(y: &[f64], ms: &[usize]) -> Vec<Option<f64>> {
     let n = y.len();
-    if m == 0 || n < 2 * m {
-        return None;
-    }
-    // Running sums in the order of the data, so the result does not depend on anything else.
+    // Running sums in the order of the data.
     let mut x = Vec::with_capacity(n + 1);
     x.push(0.0);
     let mut acc = 0.0;
@@ -88,14 +94,30 @@ pub fn overlapping_allan_variance(y: &[f64], m: usize) -> Option<f64> {
         acc += v;
         x.push(acc);
     }
-    let terms = n - 2 * m + 1;
-    let mut sum = 0.0;
-    for j in 0..terms {
-        let d = x[j + 2 * m] - 2.0 * x[j + m] + x[j];
-        sum += d * d;
-    }
-    let mf = m as f64;
-    Some(sum / (2.0 * mf * mf * terms as f64))
+    ms.iter()
+        .map(|&m| {
+            if m == 0 || n < 2 * m {
+                return None;
+            }
+            let terms = n - 2 * m + 1;
+            let (a, b, c) = (&x[..terms], &x[m..m + terms], &x[2 * m..2 * m + terms]);
+            let mut s = [0.0f64; 4];
+            let whole = terms / 4 * 4;
+            for j in (0..whole).step_by(4) {
+                for (l, sl) in s.iter_mut().enumerate() {
+                    let d = c[j + l] - 2.0 * b[j + l] + a[j + l];
+                    *sl += d * d;
+                }
+            }
+            for j in whole..terms {
+                let d = c[j] - 2.0 * b[j] + a[j];
+                s[j % 4] += d * d;
+            }
+            let sum = (s[0] + s[1]) + (s[2] + s[3]);
+            let mf = m as f64;
+            Some(sum / (2.0 * mf * mf * terms as f64))
+        })
+        .collect()
 }
 
 /// Sample autocorrelation of `x` at `lag` about a known mean `mean` (not the sample mean,
@@ -197,6 +219,14 @@ mod tests {
             .collect();
         assert!((overlapping_allan_variance(&alt, 1).unwrap() - 2.0).abs() < 1e-12);
         assert_eq!(overlapping_allan_variance(&alt, 0), None);
+        // Several sizes at once are each size alone (sizes 2m > N give None).
+        let ms = [1, 3, 4, 7, 50, 51];
+        let all = overlapping_allan_variances(&ramp, &ms);
+        for (m, a) in ms.into_iter().zip(all) {
+            assert_eq!(a, overlapping_allan_variance(&ramp, m), "m = {m}");
+        }
+        assert_eq!(overlapping_allan_variance(&ramp, 51), None);
+        assert!(overlapping_allan_variance(&ramp, 50).is_some());
     }
 
     #[test]
