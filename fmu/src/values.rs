@@ -88,6 +88,34 @@ fn lookup(kind: Kind, vr: u32) -> Option<Row> {
     index[kind as usize].get(vr as usize).copied().flatten()
 }
 
+/// Marks a value reference that is not an output derived on every step.
+const NOT_IMMEDIATE: u8 = u8::MAX;
+
+/// Per type, by value reference: the output slot of each output derived on every step, else
+/// [`NOT_IMMEDIATE`]. The per-step read copies a leading run of these with one byte load
+/// each, without building a [`Row`].
+fn immediate_slots(kind: Kind) -> &'static [u8] {
+    static SLOTS: OnceLock<[Vec<u8>; 3]> = OnceLock::new();
+    &SLOTS.get_or_init(|| {
+        let mut slots: [Vec<u8>; 3] = Default::default();
+        for var in VARIABLES {
+            let table = &mut slots[var.kind as usize];
+            let at = var.value_reference as usize;
+            if table.len() <= at {
+                table.resize(at + 1, NOT_IMMEDIATE);
+            }
+            if let Some(row) = lookup(var.kind, var.value_reference)
+                && row.causality == Causality::Output
+                && !row.deferred
+            {
+                // A slot beyond a byte (there are far fewer) takes the general path.
+                table[at] = u8::try_from(row.slot).unwrap_or(NOT_IMMEDIATE);
+            }
+        }
+        slots
+    })[kind as usize]
+}
+
 fn no_variable(kind: Kind, vr: u32) -> String {
     format!("value reference {vr} rejected: no {kind} variable has it (see modelDescription.xml)")
 }
@@ -169,9 +197,12 @@ fn outputs(st: &mut InstanceState, deferred: bool) -> Outcome<&[Value; OUTPUT_CO
             return Err("no outputs: the error came before the model was built".into());
         }
         let o = st.sim()?.immediate_outputs().values();
-        check_outputs(&o, false, &st.params)?;
-        st.outputs = Some(o);
         st.deferred_ready = false;
+        // Checked where they are kept (no second copy of the array), and dropped if refused.
+        if let Err(e) = check_outputs(st.outputs.insert(o), false, &st.params) {
+            st.outputs = None;
+            return Err(e);
+        }
     }
     if deferred && !st.deferred_ready {
         let (Some(sim), Some(values)) = (st.sim.as_ref(), st.outputs.as_mut()) else {
@@ -283,8 +314,26 @@ pub(crate) fn get<T>(
 ) -> Outcome {
     same_length(vrs, out.len())?;
     // The per-step read, outputs first: computed once per step, then copied; the deferred
-    // ones are evaluated when the first of them is asked for.
+    // ones are evaluated when the first of them is asked for. A leading run of immediate
+    // outputs is copied by slot bytes alone, without building a `Row` for each value.
     let mut done = 0;
+    let fast = immediate_slots(kind);
+    let slot_of = |vr: u32| match fast.get(vr as usize) {
+        Some(&s) if s != NOT_IMMEDIATE => Some(s as usize),
+        _ => None,
+    };
+    if vrs.first().is_some_and(|&vr| slot_of(vr).is_some()) {
+        if st.outputs.is_none() {
+            outputs(st, false)?;
+        }
+        if let Some(values) = st.outputs.as_ref() {
+            for (&vr, dest) in vrs.iter().zip(out.iter_mut()) {
+                let Some(slot) = slot_of(vr) else { break };
+                *dest = convert(values[slot]);
+                done += 1;
+            }
+        }
+    }
     while let Some(Row {
         causality: Causality::Output,
         ..

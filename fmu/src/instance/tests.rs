@@ -76,14 +76,24 @@ fn mixed_reads_of_outputs_parameters_and_inputs_agree_with_single_reads() {
     i.do_step(0.0, 0.5);
     let names = [
         "pos_err_h_m",
+        "sigma_v_m",
         "latitude_deg",
         "pos_err_n_m",
+        "p_hal_exceeded",
         "truth_fz_mps2",
+        "hpl_m",
         "hal_m",
+        "coast_time_s",
     ];
     let vrs: Vec<u32> = names.iter().map(|n| vr(n)).collect();
-    // Outputs first (the fast path, then the general one) and a parameter first.
-    for order in [vrs.clone(), vrs.iter().rev().copied().collect()] {
+    // Immediate outputs first (the byte-indexed run, then the general path), a parameter
+    // first, and a deferred output first (evaluated by the first read of the step).
+    let deferred_first: Vec<u32> = vrs[4..].iter().chain(&vrs[..4]).copied().collect();
+    for order in [
+        vrs.clone(),
+        vrs.iter().rev().copied().collect(),
+        deferred_first,
+    ] {
         let mut all = vec![0.0; order.len()];
         assert_eq!(i.get_real(&order, &mut all), Status::Ok);
         for (v, x) in order.iter().zip(&all) {
