@@ -46,8 +46,14 @@ impl NavErrors {
 
     /// The error of `ins` with respect to `truth`.
     pub fn between(ins: &NavState, truth: &NavState) -> Self {
+        Self::with_position(Self::position_between(ins, truth), ins, truth)
+    }
+
+    /// [`NavErrors::between`] with its position part `pos_ned_m` already formed (from
+    /// cached truth scales, say).
+    pub(crate) fn with_position(pos_ned_m: Vector3<f64>, ins: &NavState, truth: &NavState) -> Self {
         Self {
-            pos_ned_m: Self::position_between(ins, truth),
+            pos_ned_m,
             vel_ned_mps: ins.vel_ned_mps - truth.vel_ned_mps,
             att_rpy_rad: to_euler_rad(&(ins.q_nb * truth.q_nb.inverse())),
         }

@@ -15,8 +15,9 @@ pub(super) struct PositionError {
 /// The truth's position and radii at one point: the position error of any INS point against
 /// it by the expression of [`crate::run::NavErrors::between`], bit for bit. `T` is `f64` for
 /// one run, or the lanes of a batch (the scales broadcast, built once for the stationary
-/// truth). The engine and the integrity estimator both measure errors with it.
-#[derive(Clone, Copy)]
+/// truth). The engine, the integrity estimator and the FMU's reads of the stationary truth's
+/// errors measure with it.
+#[derive(Debug, Clone, Copy)]
 pub(crate) struct TruthScales<T = f64> {
     lat: T,
     lon: T,
@@ -38,6 +39,13 @@ impl TruthScales {
             re_h: transverse_radius_m(s) + t.height_m,
             cos_lat: math::cos(t.lat_rad),
         }
+    }
+
+    /// Whether these are the scales of `t` (the same position, bit for bit).
+    #[inline]
+    pub(crate) fn is_of(&self, t: &NavState) -> bool {
+        [self.lat, self.lon, self.h].map(f64::to_bits)
+            == [t.lat_rad, t.lon_rad, t.height_m].map(f64::to_bits)
     }
 
     /// The scales in every lane of `T`.

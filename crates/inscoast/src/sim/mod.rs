@@ -21,6 +21,7 @@
 //! truth pay for each step once. The exceedance probabilities and protection levels are
 //! evaluated on demand ([`Simulation::deferred_outputs`]) and kept until the next grid point.
 
+use crate::campaign::TruthScales;
 use crate::config::{ConfigError, ModelConfig, Trajectory};
 use crate::covariance::{Companion, HORIZON_S, TruthPoint};
 use crate::earth::{meridian_radius_m, transverse_radius_m};
@@ -86,6 +87,9 @@ pub struct Simulation {
     grid_start_samples: u64,
     grid_mid: [Option<TruthPoint>; 2],
     deferred: OnceLock<Deferred>,
+    /// The stationary truth's scales, formed once: a read of the errors then needs no
+    /// trigonometry.
+    fixed_scales: Option<TruthScales>,
 }
 
 /// IMU samples per companion interval for `cfg`: the whole number of samples nearest
@@ -107,6 +111,8 @@ impl Simulation {
     pub fn new(p: &Parameters) -> Result<Self, ConfigError> {
         let cfg = Arc::new(ModelConfig::new(p)?);
         let run = Run::new(cfg.clone(), p.run_index as u64);
+        let fixed_scales = matches!(cfg.trajectory, Trajectory::Stationary)
+            .then(|| TruthScales::of(run.truth().state()));
         let companion = Companion::new(&cfg, SourceSet::ALL).shared();
         let d = Inputs::default();
         let mut sim = Self {
@@ -124,6 +130,7 @@ impl Simulation {
             grid_start_samples: 0,
             grid_mid: [None; 2],
             deferred: OnceLock::new(),
+            fixed_scales,
             cfg,
         };
         sim.set_inputs(&d);
@@ -382,8 +389,18 @@ impl Simulation {
     /// FMU computes on the first read after a step, taking the others from
     /// [`Simulation::deferred_outputs`] only when they are read.
     pub fn immediate_outputs(&self) -> Outputs {
-        let e = self.run.errors();
         let ins = self.run.ins();
+        let truth = self.run.truth().state();
+        let e = match &self.fixed_scales {
+            // The same expression as `Run::errors`, bit for bit.
+            Some(s) if s.is_of(truth) => NavErrors::with_position(
+                Vector3::from(s.error_at(ins.lat_rad, ins.lon_rad, ins.height_m)),
+                ins,
+                truth,
+            ),
+            _ => NavErrors::between(ins, truth),
+        };
+        let (sigma_h_m, sigma_v_m) = self.derived_sigmas();
         Outputs {
             pos_err_n_m: e.pos_ned_m.x,
             pos_err_e_m: e.pos_ned_m.y,
@@ -397,8 +414,8 @@ impl Simulation {
             att_err_yaw_deg: e.att_rpy_rad.z.to_degrees(),
             coast_time_s: (self.run.samples_done() - self.coast_start_samples) as f64
                 * self.cfg.dt_s,
-            sigma_h_m: self.sigma_h_m(),
-            sigma_v_m: self.sigma_v_m(),
+            sigma_h_m,
+            sigma_v_m,
             p_hal_exceeded: f64::NAN,
             ins_latitude_deg: ins.lat_rad.to_degrees(),
             ins_longitude_deg: ins.lon_rad.to_degrees(),
@@ -409,14 +426,6 @@ impl Simulation {
             vpl_m: f64::NAN,
             p_val_exceeded: f64::NAN,
         }
-    }
-
-    fn sigma_h_m(&self) -> f64 {
-        self.derived_sigmas().0
-    }
-
-    fn sigma_v_m(&self) -> f64 {
-        self.derived_sigmas().1
     }
 
     /// σ_h and σ_v at the last grid point, from the per-grid cache when it is filled (so a

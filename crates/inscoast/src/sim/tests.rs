@@ -164,3 +164,49 @@ fn protection_level_outputs_are_the_libraries_and_follow_the_tunable_risk() {
     other.restore(&saved).unwrap();
     assert_eq!(other.outputs().hpl_m.to_bits(), o9.hpl_m.to_bits());
 }
+
+#[test]
+fn the_error_outputs_are_the_runs_errors_bit_for_bit() {
+    for (traj, from_inputs) in [(0, false), (1, false), (0, true)] {
+        let p = Parameters {
+            truth_trajectory: traj,
+            truth_from_inputs: from_inputs,
+            ..Default::default()
+        };
+        let mut sim = Simulation::new(&p).unwrap();
+        let dt = sim.config().dt_s;
+        for n in [1u64, 7, 250, 2000] {
+            sim.advance_to(n as f64 * dt).unwrap();
+            let (o, e) = (sim.immediate_outputs(), sim.run().errors());
+            let got = [
+                o.pos_err_n_m,
+                o.pos_err_e_m,
+                o.pos_err_d_m,
+                o.pos_err_h_m,
+                o.vel_err_n_mps,
+                o.vel_err_e_mps,
+                o.vel_err_d_mps,
+                o.att_err_roll_deg,
+                o.att_err_pitch_deg,
+                o.att_err_yaw_deg,
+            ];
+            let want = [
+                e.pos_ned_m.x,
+                e.pos_ned_m.y,
+                e.pos_ned_m.z,
+                e.horizontal_m(),
+                e.vel_ned_mps.x,
+                e.vel_ned_mps.y,
+                e.vel_ned_mps.z,
+                e.att_rpy_rad.x.to_degrees(),
+                e.att_rpy_rad.y.to_degrees(),
+                e.att_rpy_rad.z.to_degrees(),
+            ];
+            assert_eq!(
+                got.map(f64::to_bits),
+                want.map(f64::to_bits),
+                "trajectory {traj}, from inputs {from_inputs}, sample {n}"
+            );
+        }
+    }
+}
