@@ -400,16 +400,21 @@ impl Engine<'_> {
                     .collect();
                 for (i, ch) in results.into_iter().enumerate() {
                     let c = c0 + i as u64;
-                    for (a, m) in acc.iter_mut().zip(&ch.moments) {
+                    // Time by time, so that one time's two histograms take all of the
+                    // chunk's counts while they are in cache (the counts are integers: their
+                    // order does not matter).
+                    let w = j1 - j0;
+                    let n_runs = ch.bins.len() / (2 * w);
+                    for (jj, (a, m)) in acc.iter_mut().zip(&ch.moments).enumerate() {
                         for (x, y) in a.block.iter_mut().zip(m) {
                             *x = x.merge(y);
                         }
-                    }
-                    let w = j1 - j0;
-                    for (i, pair) in ch.bins.chunks_exact(2).enumerate() {
-                        let s = &mut acc[i % w].stats;
-                        s.horizontal_hist.counts[pair[0] as usize] += 1;
-                        s.vertical_hist.counts[pair[1] as usize] += 1;
+                        let s = &mut a.stats;
+                        for r in 0..n_runs {
+                            let at = (r * w + jj) * 2;
+                            s.horizontal_hist.counts[ch.bins[at] as usize] += 1;
+                            s.vertical_hist.counts[ch.bins[at + 1] as usize] += 1;
+                        }
                     }
                     if (c + 1).is_multiple_of(chunks_per_block) || c + 1 == n_chunks {
                         for a in &mut acc {
