@@ -54,8 +54,8 @@ use engine::*;
 pub use memory::*;
 pub use results::*;
 pub use scenarios::*;
-pub(crate) use tracker::TruthScales;
 use tracker::*;
+pub(crate) use tracker::{PositionError, TruthScales};
 
 /// Runs per chunk: the unit of parallel work and of ordered merging. A constant, so the
 /// partition of runs (and with it every floating-point sum) is the same for any thread count.

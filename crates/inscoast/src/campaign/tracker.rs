@@ -7,16 +7,17 @@ use crate::earth::LaneF64;
 use crate::math;
 
 /// Position error (m) N/E/D of the INS against the truth, bit-identical to
-/// [`Run::errors`]`().pos_ned_m`, with the truth's radii computed once when it is stationary.
-pub(super) struct PositionError {
+/// [`Run::errors`]`().pos_ned_m`, with the truth's radii computed once when it is stationary
+/// (the campaign engine's runs and the FMU's reads).
+#[derive(Debug, Clone)]
+pub(crate) struct PositionError {
     fixed: Option<TruthScales>,
 }
 
 /// The truth's position and radii at one point: the position error of any INS point against
 /// it by the expression of [`crate::run::NavErrors::between`], bit for bit. `T` is `f64` for
 /// one run, or the lanes of a batch (the scales broadcast, built once for the stationary
-/// truth). The engine, the integrity estimator and the FMU's reads of the stationary truth's
-/// errors measure with it.
+/// truth). The engine and the integrity estimator both measure errors with it.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct TruthScales<T = f64> {
     lat: T,
@@ -77,7 +78,7 @@ impl<T: LaneF64> TruthScales<T> {
 }
 
 impl PositionError {
-    pub(super) fn new(cfg: &ModelConfig, truth: &NavState) -> Self {
+    pub(crate) fn new(cfg: &ModelConfig, truth: &NavState) -> Self {
         let fixed =
             matches!(cfg.trajectory, Trajectory::Stationary).then(|| TruthScales::of(truth));
         Self { fixed }
@@ -104,7 +105,7 @@ impl PositionError {
     }
 
     #[inline]
-    pub(super) fn error(&self, truth: &NavState, ins: &NavState) -> [f64; 3] {
+    pub(crate) fn error(&self, truth: &NavState, ins: &NavState) -> [f64; 3] {
         self.error_at(truth, ins.lat_rad, ins.lon_rad, ins.height_m)
     }
 
@@ -116,9 +117,11 @@ impl PositionError {
         lon_rad: f64,
         height_m: f64,
     ) -> [f64; 3] {
+        // The fixed scales only while the truth is where they were formed (a restored
+        // state could hold another point).
         match &self.fixed {
-            Some(s) => s.error_at(lat_rad, lon_rad, height_m),
-            None => TruthScales::of(truth).error_at(lat_rad, lon_rad, height_m),
+            Some(s) if s.is_of(truth) => s.error_at(lat_rad, lon_rad, height_m),
+            _ => TruthScales::of(truth).error_at(lat_rad, lon_rad, height_m),
         }
     }
 }

@@ -21,7 +21,7 @@
 //! truth pay for each step once. The exceedance probabilities and protection levels are
 //! evaluated on demand ([`Simulation::deferred_outputs`]) and kept until the next grid point.
 
-use crate::campaign::TruthScales;
+use crate::campaign::PositionError;
 use crate::config::{ConfigError, ModelConfig, Trajectory};
 use crate::covariance::{Companion, HORIZON_S, TruthPoint};
 use crate::earth::{meridian_radius_m, transverse_radius_m};
@@ -87,9 +87,9 @@ pub struct Simulation {
     grid_start_samples: u64,
     grid_mid: [Option<TruthPoint>; 2],
     deferred: OnceLock<Deferred>,
-    /// The stationary truth's scales, formed once: a read of the errors then needs no
-    /// trigonometry.
-    fixed_scales: Option<TruthScales>,
+    /// The position error, with the stationary truth's radii formed once: a read of the
+    /// errors then needs no trigonometry.
+    position: PositionError,
 }
 
 /// IMU samples per companion interval for `cfg`: the whole number of samples nearest
@@ -111,8 +111,7 @@ impl Simulation {
     pub fn new(p: &Parameters) -> Result<Self, ConfigError> {
         let cfg = Arc::new(ModelConfig::new(p)?);
         let run = Run::new(cfg.clone(), p.run_index as u64);
-        let fixed_scales = matches!(cfg.trajectory, Trajectory::Stationary)
-            .then(|| TruthScales::of(run.truth().state()));
+        let position = PositionError::new(&cfg, run.truth().state());
         let companion = Companion::new(&cfg, SourceSet::ALL).shared();
         let d = Inputs::default();
         let mut sim = Self {
@@ -130,7 +129,7 @@ impl Simulation {
             grid_start_samples: 0,
             grid_mid: [None; 2],
             deferred: OnceLock::new(),
-            fixed_scales,
+            position,
             cfg,
         };
         sim.set_inputs(&d);
@@ -279,7 +278,10 @@ impl Simulation {
 
     /// The INS position error now (N, E, D, m), as [`NavErrors::pos_ned_m`].
     fn position_error_m(&self) -> Vector3<f64> {
-        NavErrors::position_between(self.run.ins(), self.run.truth().state())
+        Vector3::from(
+            self.position
+                .error(self.run.truth().state(), self.run.ins()),
+        )
     }
 
     fn truth_point(&self) -> TruthPoint {
@@ -391,15 +393,7 @@ impl Simulation {
     pub fn immediate_outputs(&self) -> Outputs {
         let ins = self.run.ins();
         let truth = self.run.truth().state();
-        let e = match &self.fixed_scales {
-            // The same expression as `Run::errors`, bit for bit.
-            Some(s) if s.is_of(truth) => NavErrors::with_position(
-                Vector3::from(s.error_at(ins.lat_rad, ins.lon_rad, ins.height_m)),
-                ins,
-                truth,
-            ),
-            _ => NavErrors::between(ins, truth),
-        };
+        let e = NavErrors::with_position(self.position_error_m(), ins, truth);
         let (sigma_h_m, sigma_v_m) = self.derived_sigmas();
         Outputs {
             pos_err_n_m: e.pos_ned_m.x,
