@@ -63,8 +63,13 @@ struct Row {
 /// array per type, indexed by value reference (they are small), so a get costs an index,
 /// not a search.
 fn lookup(kind: Kind, vr: u32) -> Option<Row> {
+    rows_by_reference(kind).get(vr as usize).copied().flatten()
+}
+
+/// The dense index of [`lookup`] for one type.
+fn rows_by_reference(kind: Kind) -> &'static [Option<Row>] {
     static INDEX: OnceLock<[Vec<Option<Row>>; 3]> = OnceLock::new();
-    let index = INDEX.get_or_init(|| {
+    &INDEX.get_or_init(|| {
         let mut index: [Vec<Option<Row>>; 3] = Default::default();
         for (i, var) in VARIABLES.iter().enumerate() {
             let slot = VARIABLES[..i]
@@ -84,8 +89,7 @@ fn lookup(kind: Kind, vr: u32) -> Option<Row> {
             });
         }
         index
-    });
-    index[kind as usize].get(vr as usize).copied().flatten()
+    })[kind as usize]
 }
 
 /// Marks a value reference that is not an output derived on every step.
@@ -97,22 +101,18 @@ const NOT_IMMEDIATE: u8 = u8::MAX;
 fn immediate_slots(kind: Kind) -> &'static [u8] {
     static SLOTS: OnceLock<[Vec<u8>; 3]> = OnceLock::new();
     &SLOTS.get_or_init(|| {
-        let mut slots: [Vec<u8>; 3] = Default::default();
-        for var in VARIABLES {
-            let table = &mut slots[var.kind as usize];
-            let at = var.value_reference as usize;
-            if table.len() <= at {
-                table.resize(at + 1, NOT_IMMEDIATE);
-            }
-            if let Some(row) = lookup(var.kind, var.value_reference)
-                && row.causality == Causality::Output
-                && !row.deferred
-            {
-                // A slot beyond a byte (there are far fewer) takes the general path.
-                table[at] = u8::try_from(row.slot).unwrap_or(NOT_IMMEDIATE);
-            }
-        }
-        slots
+        [Kind::Real, Kind::Integer, Kind::Boolean].map(|k| {
+            rows_by_reference(k)
+                .iter()
+                .map(|row| match row {
+                    // A slot beyond a byte (there are far fewer) takes the general path.
+                    Some(r) if r.causality == Causality::Output && !r.deferred => {
+                        u8::try_from(r.slot).unwrap_or(NOT_IMMEDIATE)
+                    }
+                    _ => NOT_IMMEDIATE,
+                })
+                .collect()
+        })
     })[kind as usize]
 }
 
