@@ -6,7 +6,8 @@
 //! that differ in their last bits between machines, and a Monte Carlo run or an FMU output
 //! is no longer reproducible bit for bit. These are the pure-Rust `libm` crate's functions
 //! (a port of musl's, no run-time dispatch; its only CPU-specific instructions, `sqrtsd` and
-//! `fma`, are correctly rounded). Clippy's `disallowed_methods` (each crate's `clippy.toml`)
+//! `fma`, are correctly rounded), except [`hypot`], which is musl's algorithm written here
+//! around `f64::sqrt` (see there why). Clippy's `disallowed_methods` (each crate's `clippy.toml`)
 //! keeps the `f64` methods out of the model's code.
 //!
 //! Not here, because they give the same bits everywhere: `sqrt`, `abs`, `floor`, `round`
@@ -14,8 +15,63 @@
 //! speed only.
 
 pub use libm::{
-    acos, asin, atan, atan2, cos, cosh, erfc, exp, expm1, hypot, log, log2, log10, pow, sin, sinh,
+    acos, asin, atan, atan2, cos, cosh, erfc, exp, expm1, log, log2, log10, pow, sin, sinh,
 };
+
+/// √(x² + y²) without undue overflow or underflow: musl's algorithm (libm's `hypot`, same
+/// operations in the same order, so the same bits), written here so that its square root is
+/// `f64::sqrt`. libm takes the root with an inline-assembly `sqrtsd`, which keeps its legacy
+/// SSE encoding inside the AVX2 and AVX-512 kernels the campaign inlines this into; each such
+/// instruction after 256- or 512-bit code pays a state-transition penalty, measured here at
+/// about 250 ns a call (against 6 ns), which had made the campaign's per-output magnitude
+/// cost as much as all of its stepping. `f64::sqrt` is encoded for the code around it and is
+/// correctly rounded either way.
+#[inline]
+pub fn hypot(x: f64, y: f64) -> f64 {
+    /// x² as the unevaluated sum hi + lo (Dekker's split at 2²⁷ + 1).
+    #[inline(always)]
+    fn sq(x: f64) -> (f64, f64) {
+        const SPLIT: f64 = 134_217_728.0 + 1.0;
+        let xc = x * SPLIT;
+        let xh = x - xc + xc;
+        let xl = x - xh;
+        let hi = x * x;
+        let lo = xh * xh - hi + 2.0 * xh * xl + xl * xl;
+        (hi, lo)
+    }
+    let x1p700 = f64::from_bits(0x6bb0_0000_0000_0000);
+    let x1p_700 = f64::from_bits(0x1430_0000_0000_0000);
+    let (mut uxi, mut uyi) = (x.to_bits() & (u64::MAX >> 1), y.to_bits() & (u64::MAX >> 1));
+    if uxi < uyi {
+        std::mem::swap(&mut uxi, &mut uyi);
+    }
+    let ex = (uxi >> 52) as i64;
+    let ey = (uyi >> 52) as i64;
+    let (mut x, mut y) = (f64::from_bits(uxi), f64::from_bits(uyi));
+    // hypot(inf, nan) = inf.
+    if ey == 0x7ff {
+        return y;
+    }
+    if ex == 0x7ff || uyi == 0 {
+        return x;
+    }
+    if ex - ey > 64 {
+        return x + y;
+    }
+    let mut z = 1.0;
+    if ex > 0x3ff + 510 {
+        z = x1p700;
+        x *= x1p_700;
+        y *= x1p_700;
+    } else if ey < 0x3ff - 450 {
+        z = x1p_700;
+        x *= x1p700;
+        y *= x1p700;
+    }
+    let (hx, lx) = sq(x);
+    let (hy, ly) = sq(y);
+    z * (ly + lx + hy + hx).sqrt()
+}
 
 /// (sin x, cos x) of `x_rad`.
 #[inline]
@@ -260,6 +316,60 @@ mod tests {
         }
         for x in xs {
             assert_eq!(round(x).to_bits(), x.round().to_bits(), "{x:e}");
+        }
+    }
+
+    /// Our `hypot` is libm's bit for bit: on random pairs whose exponents span the whole
+    /// range (so every scaling branch and the `ex − ey > 64` shortcut are taken), on equal
+    /// and near-equal magnitudes, and on zeros, subnormals, infinities and NaNs in either
+    /// argument. Summing the four parts in another order fails it (checked).
+    #[test]
+    #[allow(clippy::disallowed_methods)] // the reference
+    fn hypot_is_libms() {
+        let special = [
+            0.0,
+            -0.0,
+            5e-324,
+            -2.2e-308,
+            1e-200,
+            1.0,
+            -3.0,
+            1e200,
+            f64::MAX,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        let mut pairs: Vec<(f64, f64)> = special
+            .iter()
+            .flat_map(|&a| special.iter().map(move |&b| (a, b)))
+            .collect();
+        let mut z = 0x0fed_cba9_8765_4321u64;
+        let mut next = || {
+            z = z
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            z
+        };
+        for _ in 0..300_000 {
+            let (a, b) = (next(), next());
+            let m = |w: u64| (w >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            let e = |w: u64| (w % 2100) as i32 - 1075;
+            let x = m(a) * 2f64.powi(e(a));
+            let y = m(b)
+                * 2f64.powi(if b & 1 == 0 {
+                    e(b)
+                } else {
+                    e(a) + (b % 9) as i32 - 4
+                });
+            pairs.extend([(x, y), (x, x * (1.0 + f64::EPSILON))]);
+        }
+        for (x, y) in pairs {
+            let (ours, theirs) = (hypot(x, y), libm::hypot(x, y));
+            assert!(
+                ours.to_bits() == theirs.to_bits() || (ours.is_nan() && theirs.is_nan()),
+                "hypot({x:e}, {y:e}) = {ours:e}, libm {theirs:e}"
+            );
         }
     }
 
