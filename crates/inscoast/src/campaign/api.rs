@@ -259,14 +259,14 @@ pub fn merge_partials(mut parts: Vec<CampaignPartial>) -> Result<CampaignStats, 
         let shape_ok = p.blocks.len() == p.times_s.len()
             && p.histograms.len() == p.times_s.len()
             && p.blocks.iter().all(|b| b.len() == n_blocks)
-            && p.histograms
-                .iter()
-                .all(|(h, v)| h.counts.len() == N_BINS && v.counts.len() == N_BINS);
+            && p.histograms.iter().all(|(h, v)| {
+                h.total() == p.end_run - p.first_run && v.total() == p.end_run - p.first_run
+            });
         if !shape_ok || !p.first_run.is_multiple_of(BLOCK_RUNS) {
             return Err(ValueError::new(
                 "partial",
                 format!("{}..{}", p.first_run, p.end_run),
-                "is malformed (its blocks or histograms do not match its run range)",
+                "is malformed (its blocks or histograms do not match its run range: each histogram counts every run once)",
             ));
         }
     }

@@ -23,7 +23,7 @@ where
 pub(super) struct ChunkWindow {
     /// `moments[j]`: the chunk's moments at output time `j0 + j`.
     pub(super) moments: Vec<[Moments; N_COMPONENTS]>,
-    /// Bin indices, `[(run * w + j) * 2 + {0: horizontal, 1: vertical}]`.
+    /// Bin indices, time-major: `[(j * runs + run) * 2 + {0: horizontal, 1: vertical}]`.
     pub(super) bins: Vec<u16>,
     pub(super) finished: Option<(Vec<Crossing>, Recorded)>,
 }
@@ -224,6 +224,7 @@ impl Engine<'_> {
     {
         let w = window.len();
         let runs = self.chunk_runs(chunk);
+        let n_runs = (runs.end - runs.start) as usize;
         // The five components of a run at a time are pushed together (field by field, in
         // vector lanes, padded to eight so that the fields fill whole vectors), then the five
         // are handed on as `Moments`.
@@ -231,7 +232,7 @@ impl Engine<'_> {
         let mut moments = vec![MomentsK::<PADDED>::default(); w];
         let mut out = ChunkWindow {
             moments: Vec::new(),
-            bins: vec![0; (runs.end - runs.start) as usize * w * 2],
+            bins: vec![0; n_runs * w * 2],
             finished: None,
         };
         let start = st.samples;
@@ -295,7 +296,7 @@ impl Engine<'_> {
                     x[Component::Horizontal as usize] = h;
                     x[Component::Vertical as usize] = v;
                     moments[jj].push(x);
-                    let at = ((lane.run - runs.start) as usize * w + jj) * 2;
+                    let at = (jj * n_runs + (lane.run - runs.start) as usize) * 2;
                     out.bins[at] = LogHistogram::bin(h) as u16;
                     out.bins[at + 1] = LogHistogram::bin(v) as u16;
                     if lane.record {
@@ -398,29 +399,29 @@ impl Engine<'_> {
                         dispatch(path, k)
                     })
                     .collect();
-                for (i, ch) in results.into_iter().enumerate() {
-                    let c = c0 + i as u64;
-                    // Time by time, so that one time's two histograms take all of the
-                    // chunk's counts while they are in cache (the counts are integers: their
-                    // order does not matter).
-                    let w = j1 - j0;
-                    let n_runs = ch.bins.len() / (2 * w);
-                    for (jj, (a, m)) in acc.iter_mut().zip(&ch.moments).enumerate() {
-                        for (x, y) in a.block.iter_mut().zip(m) {
+                // Time by time, each over the wave's chunks in index order: a time's two
+                // histograms take the counts of every run of the wave while they are in
+                // cache, and each time's moments see the same merges and block ends in the
+                // same order as chunk by chunk.
+                let ends_block =
+                    |c: u64| (c + 1).is_multiple_of(chunks_per_block) || c + 1 == n_chunks;
+                for (jj, a) in acc.iter_mut().enumerate() {
+                    for (i, ch) in results.iter().enumerate() {
+                        for (x, y) in a.block.iter_mut().zip(&ch.moments[jj]) {
                             *x = x.merge(y);
                         }
+                        let n_runs = ch.bins.len() / (2 * ch.moments.len());
                         let s = &mut a.stats;
-                        for r in 0..n_runs {
-                            let at = (r * w + jj) * 2;
-                            s.horizontal_hist.counts[ch.bins[at] as usize] += 1;
-                            s.vertical_hist.counts[ch.bins[at + 1] as usize] += 1;
+                        for b in ch.bins[jj * 2 * n_runs..(jj + 1) * 2 * n_runs].chunks_exact(2) {
+                            s.horizontal_hist.add(b[0] as usize);
+                            s.vertical_hist.add(b[1] as usize);
                         }
-                    }
-                    if (c + 1).is_multiple_of(chunks_per_block) || c + 1 == n_chunks {
-                        for a in &mut acc {
+                        if ends_block(c0 + i as u64) {
                             a.close_block(keep_blocks);
                         }
                     }
+                }
+                for ch in results {
                     if let Some((crossings, rec)) = ch.finished {
                         for (a, b) in driven.crossings.iter_mut().zip(&crossings) {
                             a.merge(b);

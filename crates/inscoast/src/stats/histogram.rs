@@ -7,10 +7,18 @@ use serde::{Deserialize, Serialize};
 /// 2¹⁶ m (65 km), with an underflow bin (which also holds zeros) and an overflow bin.
 /// The bin of a value comes from its floating-point exponent and top mantissa bits, so it is
 /// exact and cheap.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+///
+/// Only the span of bins from the lowest to the highest one counted is stored: a campaign
+/// keeps two histograms per output time, and at one time the runs' errors fill a few
+/// octaves, so the span is a few hundred bytes where all 1026 bins would take 8 KB (whose
+/// zeroing and cache misses had cost a third of `reproduce` at its 0.1 s output interval).
+/// Equality and the serialised form see only the counts, not the span held.
+#[derive(Debug, Clone, Default)]
 pub struct LogHistogram {
-    /// Count per bin: underflow (index 0), the interior bins, overflow (last).
-    pub counts: Vec<u64>,
+    /// Bin index of `counts[0]`.
+    first: usize,
+    /// Counts of bins `first..first + counts.len()`; every other bin is zero.
+    counts: Vec<u64>,
 }
 
 const OCT_LO: i32 = -16;
@@ -20,13 +28,49 @@ const SUB: usize = 1 << SUB_BITS;
 /// Interior bins plus underflow (index 0) and overflow (last).
 pub(crate) const N_BINS: usize = (OCT_HI - OCT_LO) as usize * SUB + 2;
 
-impl Default for LogHistogram {
-    fn default() -> Self {
-        Self {
-            counts: vec![0; N_BINS],
+/// Serialised form: the counts from bin `first` on (`first` defaults to 0, so a dense list
+/// of every bin's count reads too).
+#[derive(Serialize, Deserialize)]
+struct Stored {
+    #[serde(default)]
+    first: usize,
+    counts: Vec<u64>,
+}
+
+impl Serialize for LogHistogram {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let (first, counts) = self.trimmed();
+        Stored {
+            first,
+            counts: counts.to_vec(),
         }
+        .serialize(s)
     }
 }
+
+impl<'de> Deserialize<'de> for LogHistogram {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let Stored { first, counts } = Stored::deserialize(d)?;
+        if first
+            .checked_add(counts.len())
+            .is_none_or(|end| end > N_BINS)
+        {
+            return Err(serde::de::Error::custom(format!(
+                "histogram bins {first}..{first}+{} must lie within 0..{N_BINS}",
+                counts.len()
+            )));
+        }
+        Ok(Self { first, counts })
+    }
+}
+
+impl PartialEq for LogHistogram {
+    fn eq(&self, o: &Self) -> bool {
+        self.trimmed() == o.trimmed()
+    }
+}
+
+impl Eq for LogHistogram {}
 
 impl LogHistogram {
     /// Bin index of `x` (m): 0 below 2⁻¹⁶ (and for zero, negatives or NaN), last above 2¹⁶.
@@ -44,6 +88,58 @@ impl LogHistogram {
         1 + (exp - OCT_LO) as usize * SUB + sub
     }
 
+    /// The held span without its zero ends: (first bin, counts).
+    fn trimmed(&self) -> (usize, &[u64]) {
+        let lo = self.counts.iter().position(|&c| c != 0);
+        let hi = self.counts.iter().rposition(|&c| c != 0);
+        match (lo, hi) {
+            (Some(lo), Some(hi)) => (self.first + lo, &self.counts[lo..=hi]),
+            _ => (0, &[]),
+        }
+    }
+
+    /// Makes the held span cover bins `lo..hi` (a few bins of slack beyond, so that a
+    /// spreading distribution does not move the span at every new bin).
+    #[cold]
+    fn cover(&mut self, lo: usize, hi: usize) {
+        const SLACK: usize = 8;
+        let (lo, hi) = if self.counts.is_empty() {
+            (lo, hi)
+        } else {
+            (lo.min(self.first), hi.max(self.first + self.counts.len()))
+        };
+        let lo = lo.saturating_sub(SLACK);
+        let hi = (hi + SLACK).min(N_BINS);
+        let mut counts = vec![0; hi - lo];
+        let at = if self.counts.is_empty() {
+            0
+        } else {
+            self.first - lo
+        };
+        counts[at..at + self.counts.len()].copy_from_slice(&self.counts);
+        self.first = lo;
+        self.counts = counts;
+    }
+
+    /// Counts one value in bin `i` (< the number of bins).
+    #[inline]
+    pub fn add(&mut self, i: usize) {
+        let k = i.wrapping_sub(self.first);
+        if k >= self.counts.len() {
+            self.cover(i, i + 1);
+            return self.add(i);
+        }
+        self.counts[k] += 1;
+    }
+
+    /// Count of bin `i` (0 outside the bins).
+    pub fn count(&self, i: usize) -> u64 {
+        i.checked_sub(self.first)
+            .and_then(|k| self.counts.get(k))
+            .copied()
+            .unwrap_or(0)
+    }
+
     /// Lower and upper edge (m) of interior bin `i` (1..N_BINS−1).
     pub fn edges(i: usize) -> (f64, f64) {
         let k = i - 1;
@@ -58,7 +154,7 @@ impl LogHistogram {
     /// Counts one magnitude `x` (m).
     #[inline]
     pub fn push(&mut self, x: f64) {
-        self.counts[Self::bin(x)] += 1;
+        self.add(Self::bin(x));
     }
 
     /// Number of values counted.
@@ -68,7 +164,18 @@ impl LogHistogram {
 
     /// Adds the counts of `o`: exact, so merging in any order gives the same histogram.
     pub fn merge(&mut self, o: &LogHistogram) {
-        for (a, b) in self.counts.iter_mut().zip(&o.counts) {
+        let (first, counts) = o.trimmed();
+        if counts.is_empty() {
+            return;
+        }
+        if first < self.first
+            || first + counts.len() > self.first + self.counts.len()
+            || self.counts.is_empty()
+        {
+            self.cover(first, first + counts.len());
+        }
+        let at = first - self.first;
+        for (a, b) in self.counts[at..].iter_mut().zip(counts) {
             *a += b;
         }
     }
@@ -83,7 +190,7 @@ impl LogHistogram {
         }
         let target = p.clamp(0.0, 1.0) * n as f64;
         let mut below = 0u64;
-        for (i, &c) in self.counts.iter().enumerate() {
+        for (i, &c) in (self.first..).zip(&self.counts) {
             if c == 0 {
                 continue;
             }
@@ -133,5 +240,70 @@ mod tests {
             let q = h.quantile(p, 1.0, 1000.0);
             assert!((q - exact).abs() / exact < 0.031, "p = {p}: {q} vs {exact}");
         }
+    }
+
+    /// The stored span is invisible: values counted in any order, and histograms merged in
+    /// any order, give every bin the count a dense array of all bins gives it, compare equal
+    /// and serialise to the same text; a dense list of all bins (no `first`) reads as the
+    /// same histogram, and a span beyond the last bin is refused.
+    #[test]
+    fn the_stored_span_changes_no_count() {
+        let mut z = 0x9e37_79b9_7f4a_7c15u64;
+        let mut xs = Vec::new();
+        for _ in 0..5000 {
+            z = z
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            // Magnitudes from 1e-7 to 1e7 m (under- and overflow bins included).
+            xs.push(crate::math::pow(
+                10.0,
+                (z >> 11) as f64 / (1u64 << 53) as f64 * 14.0 - 7.0,
+            ));
+        }
+        xs.extend([0.0, f64::NAN, 1e9]);
+        let mut dense = vec![0u64; N_BINS];
+        for &x in &xs {
+            dense[LogHistogram::bin(x)] += 1;
+        }
+        let counts = |h: &LogHistogram| (0..N_BINS).map(|i| h.count(i)).collect::<Vec<_>>();
+        let of = |v: &[f64]| {
+            let mut h = LogHistogram::default();
+            for &x in v {
+                h.push(x);
+            }
+            h
+        };
+        let forward = of(&xs);
+        let mut sorted = xs.clone();
+        sorted.sort_by(|a, b| b.total_cmp(a));
+        let backward = of(&sorted);
+        let mut merged = of(&xs[2500..]);
+        merged.merge(&of(&xs[..1000]));
+        merged.merge(&LogHistogram::default());
+        merged.merge(&of(&xs[1000..2500]));
+        for h in [&forward, &backward, &merged] {
+            assert_eq!(counts(h), dense);
+            assert_eq!(h, &forward);
+            assert_eq!(h.total(), xs.len() as u64);
+        }
+        let text = serde_json::to_string(&backward).unwrap();
+        assert_eq!(text, serde_json::to_string(&merged).unwrap());
+        let back: LogHistogram = serde_json::from_str(&text).unwrap();
+        assert_eq!(counts(&back), dense);
+        let old = format!("{{\"counts\":{}}}", serde_json::to_string(&dense).unwrap());
+        assert_eq!(serde_json::from_str::<LogHistogram>(&old).unwrap(), forward);
+        let bad = format!(
+            "{{\"first\":1,\"counts\":{}}}",
+            serde_json::to_string(&dense).unwrap()
+        );
+        let err = serde_json::from_str::<LogHistogram>(&bad)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("must lie within"), "{err}");
+        // A histogram narrower than another is not equal to it.
+        let mut fewer = of(&xs[1..]);
+        assert_ne!(fewer, forward);
+        fewer.push(xs[0]);
+        assert_eq!(fewer, forward);
     }
 }
