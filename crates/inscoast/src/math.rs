@@ -14,6 +14,8 @@
 //! (exact operations), `powi` (repeated multiplication), `to_radians`. [`round`] is here for
 //! speed only.
 
+use nalgebra::SimdBool;
+
 pub use libm::{
     acos, asin, atan, atan2, cos, cosh, erfc, exp, expm1, log, log2, log10, pow, sin, sinh,
 };
@@ -28,17 +30,6 @@ pub use libm::{
 /// correctly rounded either way.
 #[inline]
 pub fn hypot(x: f64, y: f64) -> f64 {
-    /// x² as the unevaluated sum hi + lo (Dekker's split at 2²⁷ + 1).
-    #[inline(always)]
-    fn sq(x: f64) -> (f64, f64) {
-        const SPLIT: f64 = 134_217_728.0 + 1.0;
-        let xc = x * SPLIT;
-        let xh = x - xc + xc;
-        let xl = x - xh;
-        let hi = x * x;
-        let lo = xh * xh - hi + 2.0 * xh * xl + xl * xl;
-        (hi, lo)
-    }
     let x1p700 = f64::from_bits(0x6bb0_0000_0000_0000);
     let x1p_700 = f64::from_bits(0x1430_0000_0000_0000);
     let (mut uxi, mut uyi) = (x.to_bits() & (u64::MAX >> 1), y.to_bits() & (u64::MAX >> 1));
@@ -68,9 +59,45 @@ pub fn hypot(x: f64, y: f64) -> f64 {
         x *= x1p700;
         y *= x1p700;
     }
-    let (hx, lx) = sq(x);
-    let (hy, ly) = sq(y);
+    let (hx, lx) = hypot_square(x);
+    let (hy, ly) = hypot_square(y);
     z * (ly + lx + hy + hx).sqrt()
+}
+
+/// x² as the unevaluated sum hi + lo (Dekker's split at 2²⁷ + 1), in every lane of `T`.
+#[inline(always)]
+fn hypot_square<T: crate::earth::LaneF64>(x: T) -> (T, T) {
+    let split = T::splat(134_217_728.0 + 1.0);
+    let xc = x * split;
+    let xh = x - xc + xc;
+    let xl = x - xh;
+    let hi = x * x;
+    let lo = xh * xh - hi + T::splat(2.0) * xh * xl + xl * xl;
+    (hi, lo)
+}
+
+/// [`hypot`] lane by lane, the same bits: when every lane takes the algorithm's main path
+/// (both magnitudes finite and nonzero, the larger below 2⁵¹¹, the smaller from 2⁻⁴⁵⁰ on,
+/// and less than 64 octaves apart, so neither scaling nor a shortcut applies) the lanes are
+/// computed together with the same operations; else each lane by [`hypot`].
+#[inline(always)]
+pub fn hypot_lanes<T: crate::earth::LaneF64>(x: T, y: T) -> T {
+    let (ax, ay) = (x.simd_abs(), y.simd_abs());
+    let (hi, lo) = (ax.simd_max(ay), ax.simd_min(ay));
+    // Powers of two, exact; hi < lo·2⁶⁴ bounds the exponents' difference by 64.
+    let main = hi.simd_lt(T::splat(2f64.powi(511)))
+        & lo.simd_ge(T::splat(2f64.powi(-450)))
+        & hi.simd_lt(lo * T::splat(2f64.powi(64)));
+    if main.all() {
+        let (hx, lx) = hypot_square(hi);
+        let (hy, ly) = hypot_square(lo);
+        return (ly + lx + hy + hx).simd_sqrt();
+    }
+    let mut h = hi;
+    for i in 0..T::LANES {
+        h.replace(i, hypot(x.extract(i), y.extract(i)));
+    }
+    h
 }
 
 /// (sin x, cos x) of `x_rad`.
@@ -234,6 +261,7 @@ const F: [f64; 8] = [
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::simd::{LaneArray, LaneCount, Lanes, SupportedLanes};
 
     fn rel(a: f64, b: f64) -> f64 {
         ((a - b) / b).abs()
@@ -364,13 +392,58 @@ mod tests {
                 });
             pairs.extend([(x, y), (x, x * (1.0 + f64::EPSILON))]);
         }
-        for (x, y) in pairs {
+        for &(x, y) in &pairs {
             let (ours, theirs) = (hypot(x, y), libm::hypot(x, y));
             assert!(
                 ours.to_bits() == theirs.to_bits() || (ours.is_nan() && theirs.is_nan()),
                 "hypot({x:e}, {y:e}) = {ours:e}, libm {theirs:e}"
             );
         }
+        // The lanes: the pairs above in batches (most batches hold a lane off the main
+        // path), and pairs of errors in metres, which all take the vector path.
+        let metres: Vec<(f64, f64)> = pairs
+            .iter()
+            .map(|&(x, y)| {
+                let m = |v: f64, k: u64, s: f64| (v.to_bits() % k) as f64 * s - (k / 2) as f64 * s;
+                (m(x, 20_000, 0.37), m(y, 30_011, 0.013))
+            })
+            .filter(|&(x, y)| x != 0.0 && y != 0.0)
+            .collect();
+        assert_lanes_are_hypot::<4>(&pairs);
+        assert_lanes_are_hypot::<16>(&pairs);
+        let vector = assert_lanes_are_hypot::<8>(&metres);
+        assert!(
+            vector > metres.len() / 8 - 2,
+            "{vector} batches on the vector path"
+        );
+    }
+
+    /// `hypot_lanes` against `hypot` in batches of `N`; returns how many batches took the
+    /// vector path.
+    fn assert_lanes_are_hypot<const N: usize>(pairs: &[(f64, f64)]) -> usize
+    where
+        LaneCount<N>: SupportedLanes<N>,
+    {
+        let mut vector = 0;
+        for b in pairs.chunks_exact(N) {
+            let x = Lanes::<N>::from_array(std::array::from_fn(|i| b[i].0));
+            let y = Lanes::<N>::from_array(std::array::from_fn(|i| b[i].1));
+            let h = hypot_lanes(x, y).to_array();
+            let on_path = b.iter().all(|&(x, y)| {
+                let (hi, lo) = (x.abs().max(y.abs()), x.abs().min(y.abs()));
+                hi < 2f64.powi(511) && lo >= 2f64.powi(-450) && hi < lo * 2f64.powi(64)
+            });
+            vector += on_path as usize;
+            for (i, &(x, y)) in b.iter().enumerate() {
+                let want = hypot(x, y);
+                assert!(
+                    h[i].to_bits() == want.to_bits() || (h[i].is_nan() && want.is_nan()),
+                    "lane {i} of {N}: hypot({x:e}, {y:e}) = {:e}, want {want:e}",
+                    h[i]
+                );
+            }
+        }
+        vector
     }
 
     /// The one-branch check agrees with `is_finite` on every position of every

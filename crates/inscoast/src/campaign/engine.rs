@@ -23,7 +23,8 @@ where
 pub(super) struct ChunkWindow {
     /// `moments[j]`: the chunk's moments at output time `j0 + j`.
     pub(super) moments: Vec<[Moments; N_COMPONENTS]>,
-    /// Bin indices, time-major: `[(j * runs + run) * 2 + {0: horizontal, 1: vertical}]`.
+    /// Bin indices, `[(axis * w + j) * runs + run]` for axis 0 (horizontal) and 1 (vertical)
+    /// and output time `j0 + j`: one time's bins of one axis side by side.
     pub(super) bins: Vec<u16>,
     pub(super) finished: Option<(Vec<Crossing>, Recorded)>,
 }
@@ -279,16 +280,26 @@ impl Engine<'_> {
                     next_h = next_l2_lanes::<N>(trackers, |t| &t.horizontal);
                     next_v = next_l2_lanes::<N>(trackers, |t| &t.vertical);
                 }
-                if stepped {
-                    let [n, ea, d] = e_lanes.map(|x| x.to_array());
+                // The magnitudes in the lanes when the runs moved to this time, else (the
+                // first time, at the start) from the errors kept.
+                let (hs, vs) = if stepped {
+                    let [n, ea, d] = e_lanes;
+                    let h = math::hypot_lanes(n, ea).to_array();
+                    let [n, ea, d] = [n, ea, d].map(|x| x.to_array());
                     for (i, lane) in trackers.iter_mut().enumerate() {
                         lane.e = [n[i], ea[i], d[i]];
                     }
-                }
-                for lane in trackers.iter_mut() {
+                    (h, d.map(f64::abs))
+                } else {
+                    let at = |i: usize| trackers.get(i).map_or([0.0; 3], |t| t.e);
+                    (
+                        std::array::from_fn(|i| math::hypot(at(i)[0], at(i)[1])),
+                        std::array::from_fn(|i| at(i)[2].abs()),
+                    )
+                };
+                for (i, lane) in trackers.iter_mut().enumerate() {
                     let e = lane.e;
-                    let h = math::hypot(e[0], e[1]);
-                    let v = e[2].abs();
+                    let (h, v) = (hs[i], vs[i]);
                     let mut x = [0.0; PADDED];
                     x[Component::North as usize] = e[0];
                     x[Component::East as usize] = e[1];
@@ -296,9 +307,9 @@ impl Engine<'_> {
                     x[Component::Horizontal as usize] = h;
                     x[Component::Vertical as usize] = v;
                     moments[jj].push(x);
-                    let at = (jj * n_runs + (lane.run - runs.start) as usize) * 2;
+                    let at = jj * n_runs + (lane.run - runs.start) as usize;
                     out.bins[at] = LogHistogram::bin(h) as u16;
-                    out.bins[at + 1] = LogHistogram::bin(v) as u16;
+                    out.bins[at + w * n_runs] = LogHistogram::bin(v) as u16;
                     if lane.record {
                         lane.rec_h.push(h);
                         lane.rec_d.push(e[2]);
@@ -410,12 +421,12 @@ impl Engine<'_> {
                         for (x, y) in a.block.iter_mut().zip(&ch.moments[jj]) {
                             *x = x.merge(y);
                         }
-                        let n_runs = ch.bins.len() / (2 * ch.moments.len());
+                        let w = ch.moments.len();
+                        let n_runs = ch.bins.len() / (2 * w);
                         let s = &mut a.stats;
-                        for b in ch.bins[jj * 2 * n_runs..(jj + 1) * 2 * n_runs].chunks_exact(2) {
-                            s.horizontal_hist.add(b[0] as usize);
-                            s.vertical_hist.add(b[1] as usize);
-                        }
+                        let at = |axis: usize| (axis * w + jj) * n_runs;
+                        s.horizontal_hist.add_all(&ch.bins[at(0)..at(0) + n_runs]);
+                        s.vertical_hist.add_all(&ch.bins[at(1)..at(1) + n_runs]);
                         if ends_block(c0 + i as u64) {
                             a.close_block(keep_blocks);
                         }

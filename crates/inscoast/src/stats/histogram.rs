@@ -98,11 +98,11 @@ impl LogHistogram {
         }
     }
 
-    /// Makes the held span cover bins `lo..hi` (a few bins of slack beyond, so that a
-    /// spreading distribution does not move the span at every new bin).
+    /// Makes the held span cover bins `lo..hi`, with half an octave of slack on either side
+    /// so that a spreading distribution moves it only now and then.
     #[cold]
     fn cover(&mut self, lo: usize, hi: usize) {
-        const SLACK: usize = 8;
+        const SLACK: usize = SUB / 2;
         let (lo, hi) = if self.counts.is_empty() {
             (lo, hi)
         } else {
@@ -119,6 +119,23 @@ impl LogHistogram {
         counts[at..at + self.counts.len()].copy_from_slice(&self.counts);
         self.first = lo;
         self.counts = counts;
+    }
+
+    /// Counts one value in each of `bins` (bin indices from [`LogHistogram::bin`]), with at
+    /// most one move of the held span.
+    #[inline]
+    pub fn add_all(&mut self, bins: &[u16]) {
+        let (Some(&lo), Some(&hi)) = (bins.iter().min(), bins.iter().max()) else {
+            return;
+        };
+        let (lo, hi) = (lo as usize, hi as usize + 1);
+        if self.counts.is_empty() || lo < self.first || hi > self.first + self.counts.len() {
+            self.cover(lo, hi);
+        }
+        let held = &mut self.counts[lo - self.first..hi - self.first];
+        for &b in bins {
+            held[b as usize - lo] += 1;
+        }
     }
 
     /// Counts one value in bin `i` (< the number of bins).
