@@ -316,20 +316,27 @@ fn step_with<T: LaneF64>(
     // (2 ω_ie + ω_en): the rate whose cross product with v gives the Coriolis and
     // transport-rate acceleration.
     let coriolis = w_ie * c(if terms.coriolis { faults.coriolis } else { 0.0 });
-    let transport = |v: &Vector3<T>| -> Vector3<T> {
+    // Written as functions, not closures, so that they can be forced inline: a closure left
+    // out of line is compiled for the x86-64 baseline, and the AVX paths' lanes then ran its
+    // rotations with SSE2 code (13 % of a campaign's instructions on AVX2).
+    #[inline(always)]
+    fn transport<T: LaneF64>(mid: &Local<T>, terms: &Terms, v: &Vector3<T>) -> Vector3<T> {
         if terms.transport_rate {
             mid.transport_rate(v)
         } else {
             Vector3::zeros()
         }
-    };
-    let resolve = |q: &UnitQuaternion<T>, x: &Vector3<T>| -> Vector3<T> {
+    }
+    #[inline(always)]
+    fn resolve<T: LaneF64>(faults: &Faults, q: &UnitQuaternion<T>, x: &Vector3<T>) -> Vector3<T> {
         if faults.transposed {
             rotate_inverse(q, x)
         } else {
             rotate(q, x)
         }
-    };
+    }
+    let transport = |v: &Vector3<T>| transport(&mid, terms, v);
+    let resolve = |q: &UnitQuaternion<T>, x: &Vector3<T>| resolve(&faults, q, x);
 
     // Mid-step velocity (Euler half step), then the attitude with ω_in at the mid-point,
     // then the full velocity step with the mean specific force and mid-point rates.
