@@ -7,6 +7,9 @@
 //! reported per run-sample: the generator's share of `batch/*/all_study_sources`;
 //! `draws/<path>/twelve_first_attempts` (AVX2, AVX-512): the vector kernel's first attempts
 //! of those draws alone, without redrawing the lanes that reject (the generator's floor).
+//! `hypot/<path>/{libm,inscoast}`: one scalar `hypot` per lane after a vector operation on the
+//! lanes, as the campaign takes each run's horizontal error, inside the path's kernel: libm's
+//! (an inline-assembly `sqrtsd`) against `inscoast::math::hypot` (the same bits), per call.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use inscoast::RunBatch;
@@ -108,6 +111,39 @@ impl Kernel for FirstAttempts {
     }
 }
 
+/// `samples` rounds of a vector update of the lanes followed by one scalar `hypot` per lane,
+/// libm's (`LIBM`) or the library's, called directly so that it is inlined into the kernel as
+/// in the campaign (through a function pointer the call would be out of line, after a
+/// `vzeroupper`, and pay no penalty).
+struct Hypots<const LIBM: bool> {
+    samples: u64,
+}
+
+impl<const LIBM: bool> Kernel for Hypots<LIBM> {
+    type Output = f64;
+    #[inline(always)]
+    fn run<const N: usize>(self) -> f64
+    where
+        LaneCount<N>: SupportedLanes<N>,
+    {
+        let mut x = Lanes::<N>::from_array(std::array::from_fn(|i| 1.0 + i as f64));
+        let step = Lanes::<N>::from_array([1.000_000_1; N]);
+        let mut acc = 0.0;
+        for _ in 0..self.samples {
+            x = black_box(x * step);
+            let a = x.to_array();
+            for v in a {
+                acc += if LIBM {
+                    libm::hypot(v, 0.5 * v)
+                } else {
+                    inscoast::math::hypot(v, 0.5 * v)
+                };
+            }
+        }
+        acc
+    }
+}
+
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("imu_sample");
     let study = Parameters::default();
@@ -149,6 +185,12 @@ fn bench(c: &mut Criterion) {
     }
     for path in SimdPath::ALL.into_iter().filter(|p| p.is_available()) {
         g.throughput(Throughput::Elements(SAMPLES * path.lanes() as u64));
+        g.bench_function(format!("hypot/{path}/libm"), |b| {
+            b.iter(|| dispatch(path, Hypots::<true> { samples: SAMPLES }))
+        });
+        g.bench_function(format!("hypot/{path}/inscoast"), |b| {
+            b.iter(|| dispatch(path, Hypots::<false> { samples: SAMPLES }))
+        });
         g.bench_function(format!("draws/{path}/twelve_normals"), |b| {
             b.iter(|| dispatch(path, Draws { samples: SAMPLES }))
         });
