@@ -30,6 +30,14 @@
 //! four, eight or sixteen lanes, and a campaign's statistics — taken in run order — are the
 //! same on every path (a test compares them).
 //!
+//! **Only inlined code gets the path's instructions.** A function the kernel calls out of
+//! line is compiled once, for the baseline: a generic helper on the lane types left out of
+//! line (a closure, say) runs its vector arithmetic as SSE2 pairs, so everything on the
+//! per-sample path is `#[inline(always)]`. Scalar library calls out of line are fine (the
+//! compiler clears the upper register state first), but code inlined into the kernel must not
+//! carry legacy-SSE instructions of its own: libm's inline-assembly `sqrtsd` did, and paid a
+//! state-transition penalty of about 160 ns per call (see [`crate::math::hypot`]).
+//!
 //! `INSCOAST_SIMD=sse2|avx2|avx512` forces a path (read once per process); asking for one
 //! the CPU lacks is an error, not a silent fallback.
 
