@@ -52,7 +52,8 @@ pub fn run_state_bytes() -> u64 {
 }
 
 /// Bytes of one output time's accumulated statistics: two histograms, the total and the
-/// open block's moments.
+/// open block's moments. The histograms are counted at their full width of bins, a bound:
+/// they hold only the span of bins their values fall in.
 pub(super) fn per_time_bytes() -> u64 {
     (std::mem::size_of::<TimeAccumulator>() + 2 * N_BINS * 8) as u64
 }
