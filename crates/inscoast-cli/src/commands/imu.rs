@@ -251,17 +251,17 @@ pub fn allan_data() -> Result<Vec<AllanData>> {
                     let cfg = ModelConfig::new(&q)?;
                     let n = 100_000;
                     let ys: Vec<Vec<f64>> = (0..4).map(|r| series(&cfg, gyro, r, n)).collect();
-                    for i in 0..=30 {
-                        let m = math::pow(10f64, i as f64 * 0.1).round() as usize;
-                        if m > n / 20 {
-                            break;
-                        }
-                        let avar: f64 = ys
-                            .iter()
-                            .map(|y| {
-                                inscoast::stats::overlapping_allan_variance(y, m).unwrap_or(0.0)
-                            })
-                            .sum::<f64>()
+                    let ms: Vec<usize> = (0..=30)
+                        .map(|i| math::pow(10f64, i as f64 * 0.1).round() as usize)
+                        .take_while(|&m| m <= n / 20)
+                        .collect();
+                    // Every cluster size of a series from one running sum.
+                    let per_series: Vec<Vec<Option<f64>>> = ys
+                        .iter()
+                        .map(|y| inscoast::stats::overlapping_allan_variances(y, &ms))
+                        .collect();
+                    for (k, &m) in ms.iter().enumerate() {
+                        let avar: f64 = per_series.iter().map(|v| v[k].unwrap_or(0.0)).sum::<f64>()
                             / ys.len() as f64;
                         simulated.push((m as f64 / rate, avar.sqrt() * scale));
                     }
