@@ -314,8 +314,7 @@ pub fn ziggurat_first<const N: usize>(
 pub fn has_ziggurat_kernel<const N: usize>(path: VerifiedPath) -> bool {
     cfg!(target_arch = "x86_64")
         && match path.0 {
-            SimdPath::Avx512 => N & 7 == 0,
-            SimdPath::Avx2 => N & 3 == 0,
+            SimdPath::Avx512 | SimdPath::Avx2 => N & 3 == 0,
             SimdPath::Sse2 => false,
         }
 }
@@ -343,9 +342,16 @@ pub fn ziggurat_first_k<const N: usize, const K: usize>(
             // SAFETY: a `VerifiedPath` of a path exists only where the CPU has it, and the
             // kernels take any N that is a multiple of their vector width (checked by
             // `has_ziggurat_kernel`).
+            // The kernels are inlined into the path's entry point (their intrinsics compile
+            // there, in the path's instruction set, with no call). AVX-512 takes its own
+            // kernel for its own batches of 16, which decides the branch at compile time, so
+            // the AVX2 entry (batches of 8) carries no AVX-512 instructions; other widths on
+            // the AVX-512 path take the AVX2 kernel, which the AVX-512 entry can run.
             return Some(unsafe {
                 match path.0 {
-                    SimdPath::Avx512 => first_attempt_avx512::<N, K>(counters, x_tab, z),
+                    SimdPath::Avx512 if N & 15 == 0 => {
+                        first_attempt_avx512::<N, K>(counters, x_tab, z)
+                    }
                     _ => first_attempt_avx2::<N, K>(counters, x_tab, z),
                 }
             });
@@ -358,27 +364,35 @@ pub fn ziggurat_first_k<const N: usize, const K: usize>(
 /// (x_i, x_{i+1}) of four layers `i` (each < 256) as the vectors (x, x_next), lane order:
 /// one unaligned 16-byte load at x_i per lane (the two edges of a layer are neighbours in
 /// the table), ordered so that one unpack each puts x and x_next in lane order.
+///
+/// # Safety
+/// The CPU must have AVX2. Not a `#[target_feature]` function so that it can be
+/// `#[inline(always)]`: its intrinsics compile inside the AVX2 or AVX-512 entry point it is
+/// inlined into, with no call.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline]
-fn layer_pairs_x4(
+#[inline(always)]
+unsafe fn layer_pairs_x4(
     x: &[f64; 257],
     i: std::arch::x86_64::__m256i,
 ) -> (std::arch::x86_64::__m256d, std::arch::x86_64::__m256d) {
-    use std::arch::x86_64::*;
-    let (q0, q1) = (_mm256_castsi256_si128(i), _mm256_extracti128_si256::<1>(i));
-    let idx = [
-        _mm_cvtsi128_si64(q0),
-        _mm_extract_epi64::<1>(q0),
-        _mm_cvtsi128_si64(q1),
-        _mm_extract_epi64::<1>(q1),
-    ];
-    // SAFETY: the index is below 256 (a byte), so x[l] and x[l + 1] are in the table.
-    let load = |j: usize| unsafe { _mm_loadu_pd(x.as_ptr().add(idx[j] as u8 as usize)) };
-    // (pair 0 | pair 2) and (pair 1 | pair 3).
-    let a = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(load(0)), load(2));
-    let b = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(load(1)), load(3));
-    (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b))
+    // SAFETY: called only inside a dispatch entry point of a path that has these
+    // instructions (the caller's contract), whose code they are inlined into.
+    unsafe {
+        use std::arch::x86_64::*;
+        let (q0, q1) = (_mm256_castsi256_si128(i), _mm256_extracti128_si256::<1>(i));
+        let idx = [
+            _mm_cvtsi128_si64(q0),
+            _mm_extract_epi64::<1>(q0),
+            _mm_cvtsi128_si64(q1),
+            _mm_extract_epi64::<1>(q1),
+        ];
+        // SAFETY: the index is below 256 (a byte), so x[l] and x[l + 1] are in the table.
+        let load = |j: usize| _mm_loadu_pd(x.as_ptr().add(idx[j] as u8 as usize));
+        // (pair 0 | pair 2) and (pair 1 | pair 3).
+        let a = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(load(0)), load(2));
+        let b = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(load(1)), load(3));
+        (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b))
+    }
 }
 
 /// (x_i, x_{i+1}) of eight layers `i` (each < 256, one per 64-bit lane) as the vectors
@@ -387,108 +401,133 @@ fn layer_pairs_x4(
 /// two edges of a layer are neighbours in the table); the loads go into two vectors ordered
 /// so that one unpack each puts x and x_next in lane order. Lane extracts, cross-lane
 /// permutes and index arithmetic would take ports that the 512-bit work needs.
+///
+/// # Safety
+/// The CPU must have AVX-512F/DQ. Not a `#[target_feature]` function so that it can be
+/// `#[inline(always)]`: its intrinsics compile inside the AVX-512 entry point it is inlined
+/// into, with no call.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq")]
-#[inline]
-fn layer_pairs_x8(
+#[inline(always)]
+unsafe fn layer_pairs_x8(
     x: &[f64; 257],
     i: std::arch::x86_64::__m512i,
 ) -> (std::arch::x86_64::__m512d, std::arch::x86_64::__m512d) {
-    use std::arch::x86_64::*;
-    let bytes = _mm_cvtsi128_si64(_mm512_cvtepi64_epi8(i)) as u64;
-    // SAFETY: the index is a byte, so x[l] and x[l + 1] are in the table.
-    let load = |j: u32| unsafe { _mm_loadu_pd(x.as_ptr().add((bytes >> (8 * j)) as u8 as usize)) };
-    // (pair 0, pair 2 | pair 4, pair 6) and (pair 1, pair 3 | pair 5, pair 7).
-    let half = |j: u32, k: u32| _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(load(j)), load(k));
-    let a = _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(half(0, 2)), half(4, 6));
-    let b = _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(half(1, 3)), half(5, 7));
-    (_mm512_unpacklo_pd(a, b), _mm512_unpackhi_pd(a, b))
+    // SAFETY: called only inside a dispatch entry point of a path that has these
+    // instructions (the caller's contract), whose code they are inlined into.
+    unsafe {
+        use std::arch::x86_64::*;
+        let bytes = _mm_cvtsi128_si64(_mm512_cvtepi64_epi8(i)) as u64;
+        // SAFETY: the index is a byte, so x[l] and x[l + 1] are in the table.
+        let load = |j: u32| _mm_loadu_pd(x.as_ptr().add((bytes >> (8 * j)) as u8 as usize));
+        // (pair 0, pair 2 | pair 4, pair 6) and (pair 1, pair 3 | pair 5, pair 7).
+        let half =
+            |j: u32, k: u32| _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(load(j)), load(k));
+        let a = _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(half(0, 2)), half(4, 6));
+        let b = _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(half(1, 3)), half(5, 7));
+        (_mm512_unpacklo_pd(a, b), _mm512_unpackhi_pd(a, b))
+    }
 }
 
 /// [`ziggurat_first_k`] on AVX-512, eight lanes a vector (`N` a multiple of 8).
+///
+/// # Safety
+/// The CPU must have AVX-512F/DQ. Not a `#[target_feature]` function so that it can be
+/// `#[inline(always)]`: its intrinsics compile inside the AVX-512 entry point it is inlined
+/// into, with no call.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq")]
-#[inline]
-fn first_attempt_avx512<const N: usize, const K: usize>(
+#[inline(always)]
+unsafe fn first_attempt_avx512<const N: usize, const K: usize>(
     counters: &mut [u64; N],
     x_tab: &[f64; 257],
     z: &mut [[f64; N]; K],
 ) -> [u32; K] {
-    use std::arch::x86_64::*;
-    let k = |x: u64| _mm512_set1_epi64(x as i64);
-    let mut reject = [0; K];
-    for v in 0..N / 8 {
-        // SAFETY: lanes 8v..8v + 8 of N.
-        let mut c = unsafe { _mm512_loadu_si512(counters.as_ptr().add(8 * v).cast()) };
-        for (zk, rk) in z.iter_mut().zip(&mut reject) {
-            c = _mm512_add_epi64(c, k(GAMMA));
-            let mut b = _mm512_xor_si512(c, _mm512_srli_epi64::<30>(c));
-            b = _mm512_mullo_epi64(b, k(MIX1));
-            b = _mm512_xor_si512(b, _mm512_srli_epi64::<27>(b));
-            b = _mm512_mullo_epi64(b, k(MIX2));
-            b = _mm512_xor_si512(b, _mm512_srli_epi64::<31>(b));
-            let i = _mm512_and_si512(b, k(0xff));
-            let (lo, hi) = layer_pairs_x8(x_tab, i);
-            let u = _mm512_sub_pd(
-                _mm512_castsi512_pd(_mm512_or_si512(_mm512_srli_epi64::<12>(b), k(1024 << 52))),
-                _mm512_set1_pd(3.0),
-            );
-            let x = _mm512_mul_pd(u, lo);
+    // SAFETY: called only inside a dispatch entry point of a path that has these
+    // instructions (the caller's contract), whose code they are inlined into.
+    unsafe {
+        use std::arch::x86_64::*;
+        let k = |x: u64| _mm512_set1_epi64(x as i64);
+        let mut reject = [0; K];
+        for v in 0..N / 8 {
             // SAFETY: lanes 8v..8v + 8 of N.
-            unsafe { _mm512_storeu_pd(zk.as_mut_ptr().add(8 * v), x) };
-            *rk |= (_mm512_cmp_pd_mask::<_CMP_GE_OQ>(_mm512_abs_pd(x), hi) as u32) << (8 * v);
+            let mut c = _mm512_loadu_si512(counters.as_ptr().add(8 * v).cast());
+            for (zk, rk) in z.iter_mut().zip(&mut reject) {
+                c = _mm512_add_epi64(c, k(GAMMA));
+                let mut b = _mm512_xor_si512(c, _mm512_srli_epi64::<30>(c));
+                b = _mm512_mullo_epi64(b, k(MIX1));
+                b = _mm512_xor_si512(b, _mm512_srli_epi64::<27>(b));
+                b = _mm512_mullo_epi64(b, k(MIX2));
+                b = _mm512_xor_si512(b, _mm512_srli_epi64::<31>(b));
+                let i = _mm512_and_si512(b, k(0xff));
+                let (lo, hi) = layer_pairs_x8(x_tab, i);
+                let u = _mm512_sub_pd(
+                    _mm512_castsi512_pd(_mm512_or_si512(_mm512_srli_epi64::<12>(b), k(1024 << 52))),
+                    _mm512_set1_pd(3.0),
+                );
+                let x = _mm512_mul_pd(u, lo);
+                // SAFETY: lanes 8v..8v + 8 of N.
+                _mm512_storeu_pd(zk.as_mut_ptr().add(8 * v), x);
+                *rk |= (_mm512_cmp_pd_mask::<_CMP_GE_OQ>(_mm512_abs_pd(x), hi) as u32) << (8 * v);
+            }
+            // SAFETY: lanes 8v..8v + 8 of N.
+            _mm512_storeu_si512(counters.as_mut_ptr().add(8 * v).cast(), c);
         }
-        // SAFETY: lanes 8v..8v + 8 of N.
-        unsafe { _mm512_storeu_si512(counters.as_mut_ptr().add(8 * v).cast(), c) };
+        reject
     }
-    reject
 }
 
 /// [`ziggurat_first_k`] on AVX2, four lanes a vector (`N` a multiple of 4).
+///
+/// # Safety
+/// The CPU must have AVX2. Not a `#[target_feature]` function so that it can be
+/// `#[inline(always)]`: its intrinsics compile inside the AVX2 or AVX-512 entry point it is
+/// inlined into, with no call.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline]
-fn first_attempt_avx2<const N: usize, const K: usize>(
+#[inline(always)]
+unsafe fn first_attempt_avx2<const N: usize, const K: usize>(
     counters: &mut [u64; N],
     x_tab: &[f64; 257],
     z: &mut [[f64; N]; K],
 ) -> [u32; K] {
-    use std::arch::x86_64::*;
-    let k = |x: u64| _mm256_set1_epi64x(x as i64);
-    // a·m mod 2⁶⁴ from 32×32→64 products: lo·lo + ((hi·lo + lo·hi) << 32).
-    let mul = |a: __m256i, m: u64| {
-        let (m_lo, m_hi) = (k(m), k(m >> 32));
-        let ll = _mm256_mul_epu32(a, m_lo);
-        let hl = _mm256_mul_epu32(_mm256_srli_epi64::<32>(a), m_lo);
-        let lh = _mm256_mul_epu32(a, m_hi);
-        _mm256_add_epi64(ll, _mm256_slli_epi64::<32>(_mm256_add_epi64(hl, lh)))
-    };
-    let mut reject = [0; K];
-    for v in 0..N / 4 {
-        // SAFETY: lanes 4v..4v + 4 of N.
-        let mut c = unsafe { _mm256_loadu_si256(counters.as_ptr().add(4 * v).cast()) };
-        for (zk, rk) in z.iter_mut().zip(&mut reject) {
-            c = _mm256_add_epi64(c, k(GAMMA));
-            let mut b = _mm256_xor_si256(c, _mm256_srli_epi64::<30>(c));
-            b = mul(b, MIX1);
-            b = _mm256_xor_si256(b, _mm256_srli_epi64::<27>(b));
-            b = mul(b, MIX2);
-            b = _mm256_xor_si256(b, _mm256_srli_epi64::<31>(b));
-            let (lo, hi) = layer_pairs_x4(x_tab, _mm256_and_si256(b, k(0xff)));
-            let u = _mm256_sub_pd(
-                _mm256_castsi256_pd(_mm256_or_si256(_mm256_srli_epi64::<12>(b), k(1024 << 52))),
-                _mm256_set1_pd(3.0),
-            );
-            let x = _mm256_mul_pd(u, lo);
+    // SAFETY: called only inside a dispatch entry point of a path that has these
+    // instructions (the caller's contract), whose code they are inlined into.
+    unsafe {
+        use std::arch::x86_64::*;
+        let k = |x: u64| _mm256_set1_epi64x(x as i64);
+        // a·m mod 2⁶⁴ from 32×32→64 products: lo·lo + ((hi·lo + lo·hi) << 32).
+        let mul = |a: __m256i, m: u64| {
+            let (m_lo, m_hi) = (k(m), k(m >> 32));
+            let ll = _mm256_mul_epu32(a, m_lo);
+            let hl = _mm256_mul_epu32(_mm256_srli_epi64::<32>(a), m_lo);
+            let lh = _mm256_mul_epu32(a, m_hi);
+            _mm256_add_epi64(ll, _mm256_slli_epi64::<32>(_mm256_add_epi64(hl, lh)))
+        };
+        let mut reject = [0; K];
+        for v in 0..N / 4 {
             // SAFETY: lanes 4v..4v + 4 of N.
-            unsafe { _mm256_storeu_pd(zk.as_mut_ptr().add(4 * v), x) };
-            let abs = _mm256_andnot_pd(_mm256_set1_pd(-0.0), x);
-            *rk |= (_mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(abs, hi)) as u32) << (4 * v);
+            let mut c = _mm256_loadu_si256(counters.as_ptr().add(4 * v).cast());
+            for (zk, rk) in z.iter_mut().zip(&mut reject) {
+                c = _mm256_add_epi64(c, k(GAMMA));
+                let mut b = _mm256_xor_si256(c, _mm256_srli_epi64::<30>(c));
+                b = mul(b, MIX1);
+                b = _mm256_xor_si256(b, _mm256_srli_epi64::<27>(b));
+                b = mul(b, MIX2);
+                b = _mm256_xor_si256(b, _mm256_srli_epi64::<31>(b));
+                let (lo, hi) = layer_pairs_x4(x_tab, _mm256_and_si256(b, k(0xff)));
+                let u = _mm256_sub_pd(
+                    _mm256_castsi256_pd(_mm256_or_si256(_mm256_srli_epi64::<12>(b), k(1024 << 52))),
+                    _mm256_set1_pd(3.0),
+                );
+                let x = _mm256_mul_pd(u, lo);
+                // SAFETY: lanes 4v..4v + 4 of N.
+                _mm256_storeu_pd(zk.as_mut_ptr().add(4 * v), x);
+                let abs = _mm256_andnot_pd(_mm256_set1_pd(-0.0), x);
+                *rk |= (_mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(abs, hi)) as u32) << (4 * v);
+            }
+            // SAFETY: lanes 4v..4v + 4 of N.
+            _mm256_storeu_si256(counters.as_mut_ptr().add(4 * v).cast(), c);
         }
-        // SAFETY: lanes 4v..4v + 4 of N.
-        unsafe { _mm256_storeu_si256(counters.as_mut_ptr().add(4 * v).cast(), c) };
+        reject
     }
-    reject
 }
 
 // The two entry points live in modules of their own: rustc places each instantiation of a
