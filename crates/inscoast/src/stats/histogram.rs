@@ -10,8 +10,8 @@ use serde::{Deserialize, Serialize};
 ///
 /// Only the span of bins from the lowest to the highest one counted is stored: a campaign
 /// keeps two histograms per output time, and at one time the runs' errors fill a few
-/// octaves, so the span is a few hundred bytes where all 1026 bins would take 8 KB (whose
-/// zeroing and cache misses had cost a third of `reproduce` at its 0.1 s output interval).
+/// octaves, so the span is a few hundred bytes where all 1026 bins would take 8 KB, whose
+/// zeroing and cache misses would dominate the per-output work of a campaign.
 /// Equality and the serialised form see only the counts, not the span held.
 #[derive(Debug, Clone, Default)]
 pub struct LogHistogram {
@@ -98,24 +98,26 @@ impl LogHistogram {
         }
     }
 
-    /// Makes the held span cover bins `lo..hi`, with half an octave of slack on either side
+    /// Makes the held span cover bins `lo..hi` (`lo < hi`).
+    #[inline]
+    fn cover(&mut self, lo: usize, hi: usize) {
+        if self.counts.is_empty() || lo < self.first || hi > self.first + self.counts.len() {
+            self.widen(lo, hi);
+        }
+    }
+
+    /// The span widened to cover bins `lo..hi`, with half an octave of slack on either side
     /// so that a spreading distribution moves it only now and then.
     #[cold]
-    fn cover(&mut self, lo: usize, hi: usize) {
+    fn widen(&mut self, lo: usize, hi: usize) {
         const SLACK: usize = SUB / 2;
-        let (lo, hi) = if self.counts.is_empty() {
-            (lo, hi)
-        } else {
-            (lo.min(self.first), hi.max(self.first + self.counts.len()))
-        };
-        let lo = lo.saturating_sub(SLACK);
-        let hi = (hi + SLACK).min(N_BINS);
+        if self.counts.is_empty() {
+            self.first = lo;
+        }
+        let lo = lo.min(self.first).saturating_sub(SLACK);
+        let hi = (hi.max(self.first + self.counts.len()) + SLACK).min(N_BINS);
         let mut counts = vec![0; hi - lo];
-        let at = if self.counts.is_empty() {
-            0
-        } else {
-            self.first - lo
-        };
+        let at = self.first - lo;
         counts[at..at + self.counts.len()].copy_from_slice(&self.counts);
         self.first = lo;
         self.counts = counts;
@@ -129,9 +131,7 @@ impl LogHistogram {
             return;
         };
         let (lo, hi) = (lo as usize, hi as usize + 1);
-        if self.counts.is_empty() || lo < self.first || hi > self.first + self.counts.len() {
-            self.cover(lo, hi);
-        }
+        self.cover(lo, hi);
         let held = &mut self.counts[lo - self.first..hi - self.first];
         for &b in bins {
             held[b as usize - lo] += 1;
@@ -141,12 +141,8 @@ impl LogHistogram {
     /// Counts one value in bin `i` (< the number of bins).
     #[inline]
     pub fn add(&mut self, i: usize) {
-        let k = i.wrapping_sub(self.first);
-        if k >= self.counts.len() {
-            self.cover(i, i + 1);
-            return self.add(i);
-        }
-        self.counts[k] += 1;
+        self.cover(i, i + 1);
+        self.counts[i - self.first] += 1;
     }
 
     /// Count of bin `i` (0 outside the bins).
@@ -185,12 +181,7 @@ impl LogHistogram {
         if counts.is_empty() {
             return;
         }
-        if first < self.first
-            || first + counts.len() > self.first + self.counts.len()
-            || self.counts.is_empty()
-        {
-            self.cover(first, first + counts.len());
-        }
+        self.cover(first, first + counts.len());
         let at = first - self.first;
         for (a, b) in self.counts[at..].iter_mut().zip(counts) {
             *a += b;
