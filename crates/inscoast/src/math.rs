@@ -25,9 +25,8 @@ pub use libm::{
 /// `f64::sqrt`. libm takes the root with an inline-assembly `sqrtsd`, which keeps its legacy
 /// SSE encoding inside the AVX2 and AVX-512 kernels the campaign inlines this into; each such
 /// instruction after 256- or 512-bit code pays a state-transition penalty, measured here at
-/// 156–175 ns a call against 6–7 ns (the step bench's `hypot/…`), about 40 % of what
-/// `reproduce` took. `f64::sqrt` is encoded for the code around it and is
-/// correctly rounded either way.
+/// 156–175 ns a call against 6–7 ns (the step bench's `hypot/…`). `f64::sqrt` is encoded
+/// for the code around it and is correctly rounded either way.
 #[inline]
 pub fn hypot(x: f64, y: f64) -> f64 {
     let x1p700 = f64::from_bits(0x6bb0_0000_0000_0000);

@@ -316,9 +316,8 @@ fn step_with<T: LaneF64>(
     // (2 ω_ie + ω_en): the rate whose cross product with v gives the Coriolis and
     // transport-rate acceleration.
     let coriolis = w_ie * c(if terms.coriolis { faults.coriolis } else { 0.0 });
-    // Written as functions, not closures, so that they can be forced inline: a closure left
-    // out of line is compiled for the x86-64 baseline, and the AVX paths' lanes then ran its
-    // rotations with SSE2 code (13 % of a campaign's instructions on AVX2).
+    // Functions, not closures, so that they can be forced inline: a closure left out of line
+    // is compiled for the x86-64 baseline, and the AVX paths would run its rotations as SSE2.
     #[inline(always)]
     fn transport<T: LaneF64>(mid: &Local<T>, terms: &Terms, v: &Vector3<T>) -> Vector3<T> {
         if terms.transport_rate {

@@ -35,8 +35,8 @@
 //! line (a closure, say) runs its vector arithmetic as SSE2 pairs, so everything on the
 //! per-sample path is `#[inline(always)]`. Scalar library calls out of line are fine (the
 //! compiler clears the upper register state first), but code inlined into the kernel must not
-//! carry legacy-SSE instructions of its own: libm's inline-assembly `sqrtsd` did, and paid a
-//! state-transition penalty of about 160 ns per call (see [`crate::math::hypot`]).
+//! carry legacy-SSE instructions of its own, such as libm's inline-assembly `sqrtsd`, which
+//! pays a state-transition penalty of about 160 ns per call (see [`crate::math::hypot`]).
 //!
 //! `INSCOAST_SIMD=sse2|avx2|avx512` forces a path (read once per process); asking for one
 //! the CPU lacks is an error, not a silent fallback.
@@ -339,14 +339,14 @@ pub fn ziggurat_first_k<const N: usize, const K: usize>(
     #[cfg(target_arch = "x86_64")]
     {
         if has_ziggurat_kernel::<N>(path) {
-            // SAFETY: a `VerifiedPath` of a path exists only where the CPU has it, and the
-            // kernels take any N that is a multiple of their vector width (checked by
-            // `has_ziggurat_kernel`).
             // The kernels are inlined into the path's entry point (their intrinsics compile
             // there, in the path's instruction set, with no call). AVX-512 takes its own
             // kernel for its own batches of 16, which decides the branch at compile time, so
             // the AVX2 entry (batches of 8) carries no AVX-512 instructions; other widths on
             // the AVX-512 path take the AVX2 kernel, which the AVX-512 entry can run.
+            // SAFETY: a `VerifiedPath` of a path exists only where the CPU has it, and the
+            // kernels take any N that is a multiple of their vector width (checked by
+            // `has_ziggurat_kernel` and the guard below).
             return Some(unsafe {
                 match path.0 {
                     SimdPath::Avx512 if N & 15 == 0 => {
