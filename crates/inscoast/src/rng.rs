@@ -147,59 +147,86 @@ struct ZigTables {
 /// test's; only points between the bounds, a few percent, need `exp`. This matters because
 /// `libm`'s exp is a long dependency chain with a division, and the branch on its result
 /// mispredicts.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy)]
 struct Squeeze {
-    /// +1 convex, −1 concave, 0 neither (the layer holding the inflection t = 1, and the
-    /// tail's base layer): always the exact test.
-    curvature: i8,
-    x_lo: f64,
-    f_hi: f64,
-    chord_slope: f64,
-    mid: f64,
-    f_mid: f64,
-    tangent_slope: f64,
+    /// The lower bound, then the upper, each as the line y₀ + slope·(t − t₀).
+    lower: Line,
+    upper: Line,
+}
+
+/// The line y₀ + slope·(t − t₀).
+#[derive(Debug, Clone, Copy)]
+struct Line {
+    t0: f64,
+    y0: f64,
+    slope: f64,
+}
+
+impl Line {
+    #[inline(always)]
+    fn at(&self, t: f64) -> f64 {
+        self.y0 + self.slope * (t - self.t0)
+    }
 }
 
 impl Squeeze {
     const MARGIN: f64 = 1e-12;
+
+    /// Bounds that never decide: the layer holding the inflection t = 1 and the tail's base
+    /// layer take the exact test.
+    const NEVER: Squeeze = Squeeze {
+        lower: Line {
+            t0: 0.0,
+            y0: f64::NEG_INFINITY,
+            slope: 0.0,
+        },
+        upper: Line {
+            t0: 0.0,
+            y0: f64::INFINITY,
+            slope: 0.0,
+        },
+    };
 
     /// The bounds over the layer between `x_lo` and `x_hi`, whose density values there are
     /// `f_lo` = φ(x_hi) and `f_hi` = φ(x_lo) (the table's).
     fn of_layer(x_hi: f64, x_lo: f64, f_lo: f64, f_hi: f64) -> Self {
         let mid = 0.5 * (x_hi + x_lo);
         let f_mid = math::exp(-mid * mid / 2.0);
-        let curvature = if x_lo >= 1.0 {
-            1
-        } else if x_hi <= 1.0 {
-            -1
-        } else {
-            0
+        let chord = Line {
+            t0: x_lo,
+            y0: f_hi,
+            slope: (f_lo - f_hi) / (x_hi - x_lo),
         };
-        Self {
-            curvature,
-            x_lo,
-            f_hi,
-            chord_slope: (f_lo - f_hi) / (x_hi - x_lo),
-            mid,
-            f_mid,
-            tangent_slope: -mid * f_mid,
+        let tangent = Line {
+            t0: mid,
+            y0: f_mid,
+            slope: -mid * f_mid,
+        };
+        if x_lo >= 1.0 {
+            // Convex.
+            Self {
+                lower: tangent,
+                upper: chord,
+            }
+        } else if x_hi <= 1.0 {
+            // Concave.
+            Self {
+                lower: chord,
+                upper: tangent,
+            }
+        } else {
+            Self::NEVER
         }
     }
 
     /// `Some(accepted)` where the bounds decide the wedge test of (t, y), `None` where only
-    /// `exp` can.
+    /// `exp` can. Which line bounds which side is settled per layer in the table, so that
+    /// the test has no branch on the layer's curvature.
     #[inline]
     fn decide(&self, t: f64, y: f64) -> Option<bool> {
-        let chord = self.f_hi + self.chord_slope * (t - self.x_lo);
-        let tangent = self.f_mid + self.tangent_slope * (t - self.mid);
-        let (lower, upper) = match self.curvature {
-            1 => (tangent, chord),
-            -1 => (chord, tangent),
-            _ => return None,
-        };
-        if y < lower * (1.0 - Self::MARGIN) {
+        if y < self.lower.at(t) * (1.0 - Self::MARGIN) {
             Some(true)
-        } else if y > upper * (1.0 + Self::MARGIN) {
+        } else if y > self.upper.at(t) * (1.0 + Self::MARGIN) {
             Some(false)
         } else {
             None
@@ -217,7 +244,7 @@ fn zig_tables() -> &'static ZigTables {
             f,
             squeeze: std::array::from_fn(|i| {
                 if i == 0 {
-                    Squeeze::default()
+                    Squeeze::NEVER
                 } else {
                     Squeeze::of_layer(x[i], x[i + 1], f[i], f[i + 1])
                 }
@@ -631,6 +658,29 @@ mod tests {
                 serde_json::to_string(&theirs).unwrap()
             );
         }
+    }
+
+    /// The share of first attempts the ziggurat rejects (the README's 1.49 %): from the
+    /// table (a layer is picked with probability 1/256 and rejects where |u| ≥ x_{i+1}/x_i),
+    /// and counted on 2²⁰ words, within 5σ of the binomial count (α ≈ 6·10⁻⁷).
+    #[test]
+    fn first_attempts_reject_one_and_a_half_percent() {
+        let x = &zig_tables().x;
+        let p = (0..256).map(|i| 1.0 - x[i + 1] / x[i]).sum::<f64>() / 256.0;
+        assert!((p - 0.0149).abs() < 0.0001, "{p}");
+        let n = 1u32 << 20;
+        let mut r = SplitMix64::from_key(3);
+        let rejected = (0..n)
+            .filter(|_| {
+                let (i, _, z) = first_attempt(r.next_u64(), x);
+                z.abs() >= x[i + 1]
+            })
+            .count() as f64;
+        let sigma = (n as f64 * p * (1.0 - p)).sqrt();
+        assert!(
+            (rejected - n as f64 * p).abs() < 5.0 * sigma,
+            "{rejected} of {n}"
+        );
     }
 
     #[test]
