@@ -20,7 +20,7 @@
 //! the comparison falls within exp's last bit.
 //!
 //! [`LaneStreams`] draws for N runs at once: the ziggurat's first attempt (one u64 per lane,
-//! a table look-up, a multiply and a compare; accepted about 99 % of the time) runs in all
+//! a table look-up, a multiply and a compare; accepted 98.5 % of the time) runs in all
 //! lanes together; a lane that rejects rewinds its counter by one step and draws the whole
 //! number again with the scalar ziggurat, so every lane yields exactly the draw a lone run
 //! ([`Streams`]) makes from the same stream.
@@ -266,7 +266,7 @@ fn first_attempt(bits: u64, x_tab: &[f64; 257]) -> (usize, f64, f64) {
 /// One standard normal draw from `rng`: Doornik's ZIGNOR exactly as `rand_distr`'s
 /// `StandardNormal` makes it (the same words consumed, the same arithmetic), with its
 /// density and its tail's logarithms from [`math`] rather than the system's libm, whose
-/// bits depend on the CPU. A first attempt is accepted about 99 % of the time; the rest go
+/// bits depend on the CPU. A first attempt is accepted 98.5 % of the time; the rest go
 /// through the wedge test or, from the base layer, Marsaglia's tail method.
 fn zignor<R: Rng>(rng: &mut R, tabs: &ZigTables) -> f64 {
     let (x_tab, f_tab) = (&tabs.x, &tabs.f);
@@ -740,8 +740,8 @@ mod tests {
 
     /// Every lane of the batched draw equals `rand_distr` on its own stream (see
     /// [`same_draw`]), consuming the same words, for all lane counts the engine uses, over
-    /// enough draws that every layer, the wedges and the tail are exercised (about 1 % of
-    /// draws leave the fast path; 1/256 of those hit the tail).
+    /// enough draws that every layer, the wedges and the tail are exercised (1.5 % of
+    /// draws leave the fast path, and 1.7 % of those, from the base layer, take the tail).
     #[test]
     fn batched_normals_are_rand_distrs_draws() {
         fn check<const N: usize>(draws: usize) {
