@@ -662,7 +662,9 @@ mod tests {
 
     /// The share of first attempts the ziggurat rejects (the README's 1.49 %): from the
     /// table (a layer is picked with probability 1/256 and rejects where |u| ≥ x_{i+1}/x_i),
-    /// and counted on 2²⁰ words, within 5σ of the binomial count (α ≈ 6·10⁻⁷).
+    /// and counted on 2²⁰ words, within 5σ of the binomial count (α ≈ 6·10⁻⁷; σ ≈ 124
+    /// words, while a compare against the wrong edge, x_i or x_{i+2}, moves the count by
+    /// thousands: power ≈ 1 against it).
     #[test]
     fn first_attempts_reject_one_and_a_half_percent() {
         let x = &zig_tables().x;
