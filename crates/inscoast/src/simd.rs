@@ -361,7 +361,9 @@ pub fn ziggurat_first_k<const N: usize, const K: usize>(
     None
 }
 
-/// (x_i, x_{i+1}) of four layers `i` (each < 256) as the vectors (x, x_next), lane order:
+/// (x_i, x_{i+1}) of four layers `i`, each the low byte of a 64-bit lane of `i` (the
+/// extracted lanes are truncated to bytes, so the caller need not mask them), as the vectors
+/// (x, x_next), lane order:
 /// one unaligned 16-byte load at x_i per lane (the two edges of a layer are neighbours in
 /// the table), ordered so that one unpack each puts x and x_next in lane order.
 ///
@@ -386,7 +388,7 @@ unsafe fn layer_pairs_x4(
             _mm_cvtsi128_si64(q1),
             _mm_extract_epi64::<1>(q1),
         ];
-        // SAFETY: the index is below 256 (a byte), so x[l] and x[l + 1] are in the table.
+        // SAFETY: the index is truncated to a byte, so x[l] and x[l + 1] are in the table.
         let load = |j: usize| _mm_loadu_pd(x.as_ptr().add(idx[j] as u8 as usize));
         // (pair 0 | pair 2) and (pair 1 | pair 3).
         let a = _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(load(0)), load(2));
@@ -395,9 +397,9 @@ unsafe fn layer_pairs_x4(
     }
 }
 
-/// (x_i, x_{i+1}) of eight layers `i` (each < 256, one per 64-bit lane) as the vectors
-/// (x, x_next), lane order. The indices are packed to bytes and moved to one general
-/// register, from which each lane's byte addresses one unaligned 16-byte load at x_i (the
+/// (x_i, x_{i+1}) of eight layers `i`, each the low byte of a 64-bit lane of `i`, as the
+/// vectors (x, x_next), lane order. The indices are packed to bytes (a truncation, so the
+/// caller need not mask them) and moved to one general register, from which each lane's byte addresses one unaligned 16-byte load at x_i (the
 /// two edges of a layer are neighbours in the table); the loads go into two vectors ordered
 /// so that one unpack each puts x and x_next in lane order. Lane extracts, cross-lane
 /// permutes and index arithmetic would take ports that the 512-bit work needs.
@@ -457,8 +459,7 @@ unsafe fn first_attempt_avx512<const N: usize, const K: usize>(
                 b = _mm512_xor_si512(b, _mm512_srli_epi64::<27>(b));
                 b = _mm512_mullo_epi64(b, k(MIX2));
                 b = _mm512_xor_si512(b, _mm512_srli_epi64::<31>(b));
-                let i = _mm512_and_si512(b, k(0xff));
-                let (lo, hi) = layer_pairs_x8(x_tab, i);
+                let (lo, hi) = layer_pairs_x8(x_tab, b);
                 let u = _mm512_sub_pd(
                     _mm512_castsi512_pd(_mm512_or_si512(_mm512_srli_epi64::<12>(b), k(1024 << 52))),
                     _mm512_set1_pd(3.0),
@@ -512,7 +513,7 @@ unsafe fn first_attempt_avx2<const N: usize, const K: usize>(
                 b = _mm256_xor_si256(b, _mm256_srli_epi64::<27>(b));
                 b = mul(b, MIX2);
                 b = _mm256_xor_si256(b, _mm256_srli_epi64::<31>(b));
-                let (lo, hi) = layer_pairs_x4(x_tab, _mm256_and_si256(b, k(0xff)));
+                let (lo, hi) = layer_pairs_x4(x_tab, b);
                 let u = _mm256_sub_pd(
                     _mm256_castsi256_pd(_mm256_or_si256(_mm256_srli_epi64::<12>(b), k(1024 << 52))),
                     _mm256_set1_pd(3.0),
