@@ -363,9 +363,9 @@ pub fn ziggurat_first_k<const N: usize, const K: usize>(
 
 /// (x_i, x_{i+1}) of four layers `i`, each the low byte of a 64-bit lane of `i` (the
 /// extracted lanes are truncated to bytes, so the caller need not mask them), as the vectors
-/// (x, x_next), lane order:
-/// one unaligned 16-byte load at x_i per lane (the two edges of a layer are neighbours in
-/// the table), ordered so that one unpack each puts x and x_next in lane order.
+/// (x, x_next), lane order: one unaligned 16-byte load at x_i per lane (the two edges of a
+/// layer are neighbours in the table), ordered so that one unpack each puts x and x_next in
+/// lane order.
 ///
 /// # Safety
 /// The CPU must have AVX2. Not a `#[target_feature]` function so that it can be
@@ -399,10 +399,11 @@ unsafe fn layer_pairs_x4(
 
 /// (x_i, x_{i+1}) of eight layers `i`, each the low byte of a 64-bit lane of `i`, as the
 /// vectors (x, x_next), lane order. The indices are packed to bytes (a truncation, so the
-/// caller need not mask them) and moved to one general register, from which each lane's byte addresses one unaligned 16-byte load at x_i (the
-/// two edges of a layer are neighbours in the table); the loads go into two vectors ordered
-/// so that one unpack each puts x and x_next in lane order. Lane extracts, cross-lane
-/// permutes and index arithmetic would take ports that the 512-bit work needs.
+/// caller need not mask them) and moved to one general register, from which each lane's
+/// byte addresses one unaligned 16-byte load at x_i (the two edges of a layer are neighbours
+/// in the table); the loads go into two vectors ordered so that one unpack each puts x and
+/// x_next in lane order. Lane extracts, cross-lane permutes and index arithmetic would take
+/// ports that the 512-bit work needs.
 ///
 /// # Safety
 /// The CPU must have AVX-512F/DQ. Not a `#[target_feature]` function so that it can be
