@@ -305,9 +305,10 @@ pub fn ziggurat_edges() -> &'static [f64; 257] {
 }
 
 /// `N` standard normal draws, lane `l` from the stream whose counter is `counters[l]`; the
-/// counters advance. Lane `l` is exactly the scalar ziggurat (`rand_distr`'s `StandardNormal`, see the
-/// module header) sampled from a SplitMix64 with that counter, whatever `N` is and whichever lanes reject. Inside
-/// [`crate::simd::dispatch`] the first attempt takes the path's vector instructions.
+/// counters advance. Lane `l` is exactly the scalar ziggurat (`rand_distr`'s
+/// `StandardNormal`, see the module header) sampled from a SplitMix64 with that counter,
+/// whatever `N` is and whichever lanes reject. Inside [`crate::simd::dispatch`] the first
+/// attempt takes the path's vector instructions.
 ///
 /// This is the seam: every standard normal the model uses is made here (see the module
 /// header).
