@@ -32,7 +32,7 @@ mod variable;
 pub use table::*;
 pub use units::{BaseUnit, UNITS};
 pub use variable::{
-    Bound, Causality, Kind, Range, Value, ValueError, Variability, Variable, parse_value,
+    Bound, Causality, Kind, Range, Value, ValueError, ValueText, Variability, Variable, parse_value,
 };
 
 #[cfg(test)]

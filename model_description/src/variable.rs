@@ -186,16 +186,54 @@ pub struct ValueError {
 }
 
 impl ValueError {
-    /// The one constructor of a refusal: `variable` by its name, `value` as given (its
-    /// `Display` text), `rule` the rule it breaks.
-    pub fn new(variable: impl Into<String>, value: impl ToString, rule: impl Into<String>) -> Self {
+    /// The one constructor of a refusal: `variable` by its name, `value` as given (see
+    /// [`ValueText`]), `rule` the rule it breaks.
+    pub fn new(
+        variable: impl Into<String>,
+        value: impl ValueText,
+        rule: impl Into<String>,
+    ) -> Self {
         Self {
             variable: variable.into(),
-            value: value.to_string(),
+            value: value.value_text(),
             rule: rule.into(),
         }
     }
 }
+
+/// How a refused value is written in a [`ValueError`]: reals as [`Value::Real`] writes them
+/// (1e300 as one word, not three hundred digits), everything else by its `Display` text.
+pub trait ValueText {
+    /// The value's text.
+    fn value_text(&self) -> String;
+}
+
+impl ValueText for f64 {
+    fn value_text(&self) -> String {
+        Value::Real(*self).to_string()
+    }
+}
+
+impl<T: ValueText + ?Sized> ValueText for &T {
+    fn value_text(&self) -> String {
+        (**self).value_text()
+    }
+}
+
+/// `ValueText` by the `Display` text, for types whose text needs no care.
+macro_rules! value_text_by_display {
+    ($($t:ty),*) => {$(
+        impl ValueText for $t {
+            fn value_text(&self) -> String {
+                self.to_string()
+            }
+        }
+    )*};
+}
+
+value_text_by_display!(
+    str, String, Value, bool, u8, u16, u32, u64, usize, i8, i16, i32, i64
+);
 
 impl Variable {
     /// The accepted range, for display.

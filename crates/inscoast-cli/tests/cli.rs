@@ -53,6 +53,15 @@ fn zero_runs_and_other_bad_numbers_are_refused() {
     assert_one_line_error(&o, &["--duration-s", "> 0"]);
     let o = run_line("campaign --runs 3 --threads 0", &[]);
     assert_one_line_error(&o, &["--threads"]);
+    // A hundred thousand OS threads would take minutes and gigabytes to start.
+    let o = run_line("campaign --runs 3 --threads 100000", &[]);
+    assert_one_line_error(&o, &["--threads", "'100000'", "from 1 to 1024"]);
+    // A real far out of range is written as one word, and the sample count it gives is
+    // the real one, not a saturated integer.
+    let o = run_line("campaign --runs 3 --duration-s 1e300", &[]);
+    assert_one_line_error(&o, &["duration_s = 1e300", "1e302 IMU samples", "2^53"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.len() < 160, "{err:?}");
     let o = run_line("campaign --runs 3 --duration-s 0.001", &[]);
     assert_one_line_error(&o, &["duration_s", "shorter than one IMU sample"]);
     let o = run_line("campaign --runs 3 --set run_index=4", &[]);

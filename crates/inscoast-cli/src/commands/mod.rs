@@ -52,12 +52,17 @@ pub fn runs_parser(s: &str) -> Result<u64, String> {
     )
 }
 
-/// `--threads`: a whole number ≥ 1.
+/// The most worker threads `--threads` accepts. The numbers do not depend on the count, so
+/// more threads than cores only cost: each is an OS thread with its own stack, and here 4096
+/// took 9 s and 120 MB to start before any run (1024: 0.4 s, 32 MB).
+pub const MAX_THREADS: usize = 1024;
+
+/// `--threads`: a whole number from 1 to [`MAX_THREADS`].
 pub fn threads_parser(s: &str) -> Result<usize, String> {
     checked(
         s,
-        |&n| n >= 1,
-        "must be a whole number >= 1 (worker threads)",
+        |&n| (1..=MAX_THREADS).contains(&n),
+        &format!("must be a whole number from 1 to {MAX_THREADS} (worker threads)"),
     )
 }
 
@@ -75,7 +80,7 @@ pub struct CommonArgs {
     /// Random seed (the FMU parameter `seed`); default: the table's.
     #[arg(long, value_name = "S")]
     pub seed: Option<u32>,
-    /// Worker threads (default: all cores). The numbers do not depend on it.
+    /// Worker threads, 1 to 1024 (default: all cores). The numbers do not depend on it.
     #[arg(long, value_name = "N", value_parser = threads_parser)]
     pub threads: Option<usize>,
     /// Set a parameter of the variable table, in its unit, e.g. `--set gyro_gm_tau_s=3`

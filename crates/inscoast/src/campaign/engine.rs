@@ -515,7 +515,7 @@ pub(super) fn engine<'a>(
     if !path.is_available() {
         return Err(ValueError::new(
             "simd path",
-            path,
+            path.name(),
             "is not available on this CPU",
         ));
     }

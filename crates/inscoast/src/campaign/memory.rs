@@ -208,11 +208,13 @@ pub(super) fn output_samples(spec: &CampaignSpec, dt_s: f64) -> Result<Grid, Val
         ));
     }
     if n > 1 << 53 {
+        // The count as a real: beyond u64 the integer count saturates and would be wrong.
+        let count = Value::Real((spec.duration_s / dt_s).floor());
         return Err(ValueError::new(
             "duration_s",
             spec.duration_s,
             format!(
-                "gives {n} IMU samples, more than 2^53 (the sample count must stay exact in f64)"
+                "gives {count} IMU samples, more than 2^53 (the sample count must stay exact in f64)"
             ),
         ));
     }

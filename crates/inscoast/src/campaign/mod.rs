@@ -33,7 +33,7 @@ use crate::run::RunBatch;
 use crate::simd::{Kernel, LaneArray, LaneCount, Lanes, SimdPath, SupportedLanes, dispatch};
 use crate::source::{Source, SourceSet};
 use crate::stats::{JarqueBera, Moments, MomentsK, N_BINS, jarque_bera_moments};
-use model_description::ValueError;
+use model_description::{Value, ValueError};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::any::Any;
