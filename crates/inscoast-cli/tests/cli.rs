@@ -64,6 +64,12 @@ fn zero_runs_and_other_bad_numbers_are_refused() {
     assert!(err.len() < 160, "{err:?}");
     let o = run_line("campaign --runs 3 --duration-s 0.001", &[]);
     assert_one_line_error(&o, &["duration_s", "shorter than one IMU sample"]);
+    // Outputs fall on IMU samples (100 Hz): a nanosecond interval is refused, not rounded up.
+    let o = run_line("campaign --runs 3 --output-interval-s 1e-9", &[]);
+    assert_one_line_error(&o, &["output_interval_s = 1e-9", "half an IMU sample"]);
+    // One run has no standard deviation, so the fit's τ range would be NaN.
+    let o = run_line("calibrate --runs 1", &[]);
+    assert_one_line_error(&o, &["--runs", ">= 2"]);
     let o = run_line("campaign --runs 3 --set run_index=4", &[]);
     assert_one_line_error(&o, &["run_index"]);
     let o = run(&["campaign", "--runs", "3", "--only", "gyros,wheels"]);

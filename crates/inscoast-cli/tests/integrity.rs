@@ -116,6 +116,11 @@ fn bad_integrity_input_is_one_line() {
         (vec!["--k-factor", "1,2,3"], "--k-factor"),
         (vec!["--defensive", "0"], "defensive"),
         (vec!["--vpl-method", "quadratic"], "--vpl-method"),
+        // Refused before the list of 2e10 times is made (it had filled 17 GB).
+        (
+            vec!["--interval-s", "1e-9"],
+            "--interval-s 1e-9: gives 20000000000 estimate times",
+        ),
     ] {
         let out = bin().arg("integrity").args(&args).output().unwrap();
         assert_one_line_error(&out, &[needle]);

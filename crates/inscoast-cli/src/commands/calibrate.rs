@@ -1,7 +1,7 @@
 //! `inscoast calibrate`: runs the fit of [`crate::calibrate`] for both time constants and
 //! prints it, into the README block and a JSON file on request.
 
-use super::{CommonArgs, base_parameters, pool, runs_parser};
+use super::{CommonArgs, base_parameters, checked, pool};
 use crate::output::StagedFile;
 use crate::{calibrate, readme, study};
 use anyhow::{Result, anyhow};
@@ -10,10 +10,20 @@ use serde_json::json;
 use std::path::PathBuf;
 use std::time::Instant;
 
+/// `--runs` of the fit: at least 2, because the fitted τ's range comes from the standard
+/// error of the mean error, which one run has none of.
+fn fit_runs_parser(s: &str) -> Result<u64, String> {
+    checked(
+        s,
+        |&n| n >= 2,
+        "must be a whole number >= 2 (runs per campaign: the τ range needs their standard deviation)",
+    )
+}
+
 #[derive(Args)]
 pub struct CalibrateArgs {
-    /// Monte Carlo runs per campaign (the study: 1000).
-    #[arg(long, default_value_t = study::RUNS, value_name = "N", value_parser = runs_parser, allow_negative_numbers = true)]
+    /// Monte Carlo runs per campaign, at least 2 (the study: 1000).
+    #[arg(long, default_value_t = study::RUNS, value_name = "N", value_parser = fit_runs_parser, allow_negative_numbers = true)]
     pub runs: u64,
     /// Also write the fit as JSON to this file.
     #[arg(long, value_name = "FILE")]

@@ -218,8 +218,19 @@ pub(super) fn output_samples(spec: &CampaignSpec, dt_s: f64) -> Result<Grid, Val
             ),
         ));
     }
-    let every = ((spec.output_interval_s / dt_s).round() as u64).max(1);
-    Ok(Grid { every, samples: n })
+    let every = (spec.output_interval_s / dt_s).round();
+    if every < 1.0 {
+        // Output times fall on IMU samples: a shorter interval would silently become one.
+        return Err(ValueError::new(
+            "output_interval_s",
+            spec.output_interval_s,
+            format!("is shorter than half an IMU sample ({dt_s} s): outputs fall on IMU samples"),
+        ));
+    }
+    Ok(Grid {
+        every: every as u64,
+        samples: n,
+    })
 }
 
 /// The output times as IMU sample indices: `0, every, 2·every, …` and the final sample,

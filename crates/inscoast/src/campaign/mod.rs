@@ -78,7 +78,8 @@ pub struct CampaignSpec {
     /// Coasting time (s); rounded to whole IMU samples as the FMU does (see
     /// [`samples_in`]).
     pub duration_s: f64,
-    /// Interval between output times (s), rounded to a whole number (≥ 1) of IMU samples.
+    /// Interval between output times (s), rounded to a whole number of IMU samples; at least
+    /// half an IMU sample, so that it rounds to one or more.
     /// The final sample is always an output time.
     pub output_interval_s: f64,
     /// Horizontal alert limits (m) whose first crossing is tracked.

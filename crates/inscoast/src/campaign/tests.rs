@@ -193,6 +193,13 @@ fn output_grid_rounds_to_samples_and_ends_at_the_final_sample() {
     );
     s.duration_s = 20.0;
     assert_eq!(output_samples(&s, 0.01).unwrap().len(), 201);
+    // 0.6 of a sample rounds to one; 0.4 would round to none and is refused.
+    s.output_interval_s = 0.006;
+    assert_eq!(output_samples(&s, 0.01).unwrap().len(), 2001);
+    s.output_interval_s = 0.004;
+    let e = output_samples(&s, 0.01).unwrap_err();
+    assert_eq!(e.variable, "output_interval_s");
+    assert!(e.rule.contains("half an IMU sample"), "{e}");
 }
 
 fn stats_json(s: &CampaignStats) -> String {

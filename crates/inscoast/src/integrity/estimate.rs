@@ -36,6 +36,12 @@ pub enum Event {
     By,
 }
 
+/// The most estimate times a run set observes. Every chunk keeps sums per limit and time,
+/// and the proposal a mixture component per direction and time; 3000 times over 30 s took
+/// 1.7 s and 37 MB here, 30 000 over 300 s 106 s and 300 MB, so ten thousand keeps a run
+/// set within minutes and a few hundred MB.
+pub const MAX_TIMES: usize = 10_000;
+
 /// What a run set observes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IsSpec {
@@ -61,6 +67,13 @@ impl IsSpec {
                 "times",
                 "(none)",
                 "needs at least one time (s)",
+            ));
+        }
+        if self.times_s.len() > MAX_TIMES {
+            return Err(ValueError::new(
+                "times",
+                format!("({} times)", self.times_s.len()),
+                format!("must be at most {MAX_TIMES} estimate times"),
             ));
         }
         let mut out = Vec::with_capacity(self.times_s.len());

@@ -27,7 +27,9 @@ pub mod protection;
 pub mod tilt;
 
 pub use coast::{CoastTime, coast_time_at_risk};
-pub use estimate::{ChunkSums, Estimate, Event, IsSpec, RunSet, reduce, run_chunks, run_set};
+pub use estimate::{
+    ChunkSums, Estimate, Event, IsSpec, MAX_TIMES, RunSet, reduce, run_chunks, run_set,
+};
 pub use linearisation::Linearisation;
 pub use proposal::{Proposal, ProposalOptions};
 pub use protection::{

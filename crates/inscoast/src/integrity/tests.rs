@@ -168,3 +168,14 @@ fn every_simd_path_gives_the_same_chunk_sums() {
         }
     }
 }
+
+#[test]
+fn more_estimate_times_than_the_bound_are_refused_before_any_run() {
+    let times = |n: usize| (1..=n).map(|k| k as f64 * 0.01).collect::<Vec<_>>();
+    let at_bound = is_spec(2, &times(MAX_TIMES), &[1.0], &[]);
+    assert_eq!(at_bound.samples(0.01).unwrap().len(), MAX_TIMES);
+    let over = is_spec(2, &times(MAX_TIMES + 1), &[1.0], &[]);
+    let e = over.samples(0.01).unwrap_err();
+    assert_eq!(e.variable, "times");
+    assert!(e.rule.contains("at most 10000"), "{e}");
+}

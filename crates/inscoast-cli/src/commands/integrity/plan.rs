@@ -11,7 +11,7 @@ use inscoast::integrity::{
     self, IsSpec, KOverride, Linearisation, MixtureOptions, Proposal, ProposalOptions,
     ProtectionLevel, VplMethod, protection_levels_with,
 };
-use inscoast::{ModelConfig, Parameters};
+use inscoast::{ModelConfig, Parameters, Value};
 use std::sync::Arc;
 
 pub(super) fn parse_list(flag: &str, s: &str, allow_none: bool) -> Result<Vec<f64>> {
@@ -141,7 +141,21 @@ pub fn prepare(s: &Settings) -> Result<IntegrityPlan> {
     }
     let times = match &s.times {
         Some(t) => parse_list("--times", t, false)?,
-        None => default_times(s.duration_s, s.interval_s),
+        None => {
+            // Checked before the list is made: a tiny interval would fill the memory first.
+            let n = s.duration_s / s.interval_s;
+            if n > integrity::MAX_TIMES as f64 {
+                bail!(
+                    "--interval-s {}: gives {} estimate times over {} s, more than {}; use at least {} s",
+                    Value::Real(s.interval_s),
+                    Value::Real(n.ceil()),
+                    Value::Real(s.duration_s),
+                    integrity::MAX_TIMES,
+                    Value::Real(s.duration_s / integrity::MAX_TIMES as f64),
+                );
+            }
+            default_times(s.duration_s, s.interval_s)
+        }
     };
     let k = k_override(s.k_factor.as_deref())?;
     let mut risks = s.risk.clone();
