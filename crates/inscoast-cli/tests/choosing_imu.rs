@@ -112,6 +112,20 @@ fn bad_imu_input_is_one_line_naming_it() {
         ),
         (vec!["design", "--group", "gyros"], "--coast-s"),
         (vec!["design", "--risk", "0"], "--risk"),
+        // Beyond the companion's horizon: named by the flag, not by an internal time grid.
+        (
+            vec!["design", "--max-coast-s", "1e300"],
+            "'1e300' for '--max-coast-s",
+        ),
+        (
+            vec!["design", "--coast-s", "1e5", "--group", "gyros"],
+            "at most 86400",
+        ),
+        // A real written as one word, not 300 digits.
+        (
+            vec!["covariance", "--duration-s", "1e300"],
+            "--duration-s 1e300: must be at most 86400 s",
+        ),
         (
             vec![
                 "design",

@@ -70,6 +70,9 @@ fn zero_runs_and_other_bad_numbers_are_refused() {
     // One run has no standard deviation, so the fit's τ range would be NaN.
     let o = run_line("calibrate --runs 1", &[]);
     assert_one_line_error(&o, &["--runs", ">= 2"]);
+    // A negative seed is a value to refuse, not an unknown flag.
+    let o = run_line("campaign --runs 3 --seed -5", &[]);
+    assert_one_line_error(&o, &["'-5' for '--seed", "from 0 to 2147483647"]);
     let o = run_line("campaign --runs 3 --set run_index=4", &[]);
     assert_one_line_error(&o, &["run_index"]);
     let o = run(&["campaign", "--runs", "3", "--only", "gyros,wheels"]);

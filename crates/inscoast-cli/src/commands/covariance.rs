@@ -7,10 +7,10 @@ use super::{CommonArgs, base_parameters, seconds_parser};
 use crate::{params, study};
 use anyhow::{Result, anyhow};
 use clap::Args;
-use inscoast::ModelConfig;
 use inscoast::campaign::Scenario;
 use inscoast::campaign::scenario_config;
 use inscoast::covariance::{HORIZON_S, NavMoments, predict};
+use inscoast::{ModelConfig, Value};
 use std::fmt::Write as _;
 
 /// Most rows the table prints: it is read by people, and its memory stays small.
@@ -21,13 +21,16 @@ const MAX_ROWS: f64 = 100_000.0;
 pub fn times(duration_s: f64, interval_s: f64) -> Result<Vec<f64>> {
     if duration_s > HORIZON_S {
         return Err(anyhow!(
-            "--duration-s {duration_s}: must be at most {HORIZON_S} s, the covariance companion's horizon (its linearised variance overflows beyond about 55 h)"
+            "--duration-s {}: must be at most {HORIZON_S} s, the covariance companion's horizon (its linearised variance overflows beyond about 55 h)",
+            Value::Real(duration_s)
         ));
     }
     if duration_s / interval_s > MAX_ROWS {
         return Err(anyhow!(
-            "--interval-s {interval_s}: gives more than {MAX_ROWS} rows over {duration_s} s; use at least {} s",
-            duration_s / MAX_ROWS
+            "--interval-s {}: gives more than {MAX_ROWS} rows over {} s; use at least {} s",
+            Value::Real(interval_s),
+            Value::Real(duration_s),
+            Value::Real(duration_s / MAX_ROWS)
         ));
     }
     let n = (duration_s / interval_s).floor() as u64;

@@ -7,6 +7,7 @@ use crate::design::{
 };
 use crate::study;
 use anyhow::{Result, anyhow};
+use inscoast::covariance::HORIZON_S;
 use inscoast::imu_spec::PRESETS;
 use inscoast::math;
 use inscoast::{ModelConfig, Parameters};
@@ -238,6 +239,18 @@ fn limit_parser(s: &str) -> Result<f64, String> {
     )
 }
 
+/// `--coast-s` and `--max-coast-s`: the companion answers the design questions, so a coast
+/// time must lie within its horizon.
+fn coast_parser(s: &str) -> Result<f64, String> {
+    checked(
+        s,
+        |x: &f64| x.is_finite() && *x > 0.0 && *x <= HORIZON_S,
+        &format!(
+            "must be a number of seconds > 0 and at most {HORIZON_S}, the covariance companion's horizon"
+        ),
+    )
+}
+
 fn scale_parser(s: &str) -> Result<f64, String> {
     checked(
         s,
@@ -257,7 +270,7 @@ pub struct DesignArgs {
     #[arg(long, value_name = "P", default_value_t = 1e-3, value_parser = risk_parser, allow_negative_numbers = true)]
     risk: f64,
     /// Target coast time (s) for the inverse question (with --group).
-    #[arg(long, value_name = "T", value_parser = super::seconds_parser, allow_negative_numbers = true)]
+    #[arg(long, value_name = "T", value_parser = coast_parser, allow_negative_numbers = true)]
     coast_s: Option<f64>,
     /// Source group whose σ are scaled: gyros, accelerometers or init_attitude.
     #[arg(long, value_name = "GROUP", value_parser = Group::parse)]
@@ -266,7 +279,7 @@ pub struct DesignArgs {
     #[arg(long, value_name = "K", default_value_t = 1000.0, value_parser = scale_parser, allow_negative_numbers = true)]
     k_max: f64,
     /// Longest coast time searched (s).
-    #[arg(long, value_name = "T", default_value_t = 3600.0, value_parser = super::seconds_parser, allow_negative_numbers = true)]
+    #[arg(long, value_name = "T", default_value_t = 3600.0, value_parser = coast_parser, allow_negative_numbers = true)]
     max_coast_s: f64,
     /// Monte Carlo runs confirming the inverse solution.
     #[arg(long, value_name = "N", default_value_t = 10_000, value_parser = super::runs_parser, allow_negative_numbers = true)]

@@ -66,6 +66,15 @@ pub fn threads_parser(s: &str) -> Result<usize, String> {
     )
 }
 
+/// `--seed`: the table's `seed`, an FMI Integer (32 bits, signed) of at least 0.
+pub fn seed_parser(s: &str) -> Result<u32, String> {
+    checked(
+        s,
+        |&n: &u32| i32::try_from(n).is_ok(),
+        "must be a whole number from 0 to 2147483647 (the FMU's Integer seed)",
+    )
+}
+
 /// A duration or an interval (s): finite and > 0.
 pub fn seconds_parser(s: &str) -> Result<f64, String> {
     checked(
@@ -77,8 +86,8 @@ pub fn seconds_parser(s: &str) -> Result<f64, String> {
 
 #[derive(Args)]
 pub struct CommonArgs {
-    /// Random seed (the FMU parameter `seed`); default: the table's.
-    #[arg(long, value_name = "S")]
+    /// Random seed (the FMU parameter `seed`), 0 to 2147483647; default: the table's.
+    #[arg(long, value_name = "S", value_parser = seed_parser, allow_negative_numbers = true)]
     pub seed: Option<u32>,
     /// Worker threads, 1 to 1024 (default: all cores). The numbers do not depend on it.
     #[arg(long, value_name = "N", value_parser = threads_parser)]
