@@ -89,3 +89,41 @@ fn a_covariance_table_beyond_the_horizon_or_too_long_is_refused() {
     let o = run_line("covariance --duration-s 1000 --interval-s 1e-6", &[]);
     assert_refused(&o, &["--interval-s 0.000001", "rows"]);
 }
+
+/// Peak resident memory (kB) of a running process, from /proc.
+fn peak_rss_kb(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    let line = status.lines().find(|l| l.starts_with("VmHWM:")).unwrap();
+    line.split_whitespace().nth(1).unwrap().parse().unwrap()
+}
+
+#[test]
+fn a_trillion_run_campaign_streams_in_flat_memory() {
+    // Run-major holds one wave of chunks at a time: a slot for every chunk of 16 runs would
+    // be 500 GB here. The campaign would run for weeks; two seconds show it running, small.
+    for command in [
+        "campaign --runs 1000000000000 --duration-s 1",
+        "integrity --runs 1000000000000 --duration-s 1",
+    ] {
+        let mut child = common::command_line(command, &[])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_secs(2));
+        let exited = child.try_wait().unwrap();
+        let rss_kb = if exited.is_none() {
+            peak_rss_kb(child.id())
+        } else {
+            0
+        };
+        let _ = child.kill();
+        let out = child.wait_with_output().unwrap();
+        assert!(
+            exited.is_none(),
+            "{command}: ended early ({exited:?}): {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(rss_kb < 200_000, "{command}: {rss_kb} kB resident");
+    }
+}

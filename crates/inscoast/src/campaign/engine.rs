@@ -378,9 +378,15 @@ impl Engine<'_> {
         // A wave bounds how many chunk results exist at once; its size does not change the
         // results (the fold is the same over chunks in index order).
         let wave = wave_chunks(self.end_run - self.first_run);
-        // One pointer a chunk while idle, so the list stays small for millions of runs.
+        // Time-major holds every chunk's state between windows: one pointer a chunk while
+        // idle, so the list stays small for millions of runs. A single window (run-major)
+        // holds only the wave's, so that the memory does not grow with the runs at all.
+        let single_window = window >= n_out;
         let mut states: Vec<Option<Box<AnyChunk>>> = Vec::new();
-        states.resize_with(n_chunks as usize, || None);
+        if !single_window {
+            states.resize_with(n_chunks as usize, || None);
+        }
+        let mut wave_states: Vec<Option<Box<AnyChunk>>> = Vec::new();
         let mut driven = Driven {
             series: Vec::new(),
             crossings: self.template.clone(),
@@ -396,7 +402,14 @@ impl Engine<'_> {
             let mut c0 = 0;
             while c0 < n_chunks {
                 let c1 = (c0 + wave).min(n_chunks);
-                let results: Vec<ChunkWindow> = states[c0 as usize..c1 as usize]
+                let slots = if single_window {
+                    wave_states.clear();
+                    wave_states.resize_with((c1 - c0) as usize, || None);
+                    &mut wave_states[..]
+                } else {
+                    &mut states[c0 as usize..c1 as usize]
+                };
+                let results: Vec<ChunkWindow> = slots
                     .par_iter_mut()
                     .enumerate()
                     .map(|(i, slot)| {
