@@ -116,10 +116,19 @@ fn bad_integrity_input_is_one_line() {
         (vec!["--k-factor", "1,2,3"], "--k-factor"),
         (vec!["--defensive", "0"], "defensive"),
         (vec!["--vpl-method", "quadratic"], "--vpl-method"),
-        // Refused before the list of 2e10 times is made (it had filled 17 GB).
+        // Refused before a list of 2e10 times is made (17 GB).
         (
             vec!["--interval-s", "1e-9"],
             "--interval-s 1e-9: gives 20000000000 estimate times",
+        ),
+        // Past the companion's horizon, named by the flag that asked for it.
+        (
+            vec!["--duration-s", "1e300"],
+            "--duration-s 1e300: must be at most 86400 s",
+        ),
+        (
+            vec!["--times", "10,1e5"],
+            "--times 100000: must be at most 86400 s",
         ),
     ] {
         let out = bin().arg("integrity").args(&args).output().unwrap();

@@ -7,6 +7,7 @@ use super::doc::axis_name;
 use crate::params;
 use anyhow::{Result, anyhow, bail};
 use inscoast::campaign::{Axis, scenario_config};
+use inscoast::covariance::HORIZON_S;
 use inscoast::integrity::{
     self, IsSpec, KOverride, Linearisation, MixtureOptions, Proposal, ProposalOptions,
     ProtectionLevel, VplMethod, protection_levels_with,
@@ -139,8 +140,24 @@ pub fn prepare(s: &Settings) -> Result<IntegrityPlan> {
     if horizontal_limits_m.is_empty() && vertical_limits_m.is_empty() {
         bail!("--limit-m and --vertical-limit-m: at least one alert limit is needed");
     }
+    // The proposal and the protection levels come from the covariance companion.
+    let beyond_horizon = |flag: &str, t: f64| {
+        anyhow!(
+            "{flag} {}: must be at most {HORIZON_S} s, the covariance companion's horizon (the proposal and protection levels come from it)",
+            Value::Real(t)
+        )
+    };
     let times = match &s.times {
-        Some(t) => parse_list("--times", t, false)?,
+        Some(t) => {
+            let times = parse_list("--times", t, false)?;
+            if let Some(&t) = times.iter().find(|&&t| t > HORIZON_S) {
+                return Err(beyond_horizon("--times", t));
+            }
+            times
+        }
+        None if s.duration_s > HORIZON_S => {
+            return Err(beyond_horizon("--duration-s", s.duration_s));
+        }
         None => {
             // Checked before the list is made: a tiny interval would fill the memory first.
             let n = s.duration_s / s.interval_s;
