@@ -1,8 +1,9 @@
-//! Hostile and careless input to `inscoast`: values that used to panic inside the
-//! statistics, durations whose statistics would not fit in memory, coasts past the
-//! covariance companion's horizon, and campaigns whose errors outgrow f64. Each ends with
-//! one line on stderr naming the variable, the value and the rule, and a non-zero exit code
-//! that is not a panic's.
+//! Hostile and careless input to `inscoast`: values that would overflow the statistics,
+//! durations whose statistics would not fit in memory, coasts past the covariance
+//! companion's horizon, campaigns whose errors outgrow f64, and run counts far beyond what
+//! memory could index. Each is refused with one line on stderr naming the variable, the
+//! value and the rule, and a non-zero exit code that is not a panic's, or (the run counts)
+//! runs in flat memory.
 
 mod common;
 
