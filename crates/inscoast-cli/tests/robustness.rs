@@ -88,7 +88,7 @@ fn a_covariance_table_beyond_the_horizon_or_too_long_is_refused() {
     let o = run_line("covariance --duration-s 1e7", &[]);
     assert_refused(&o, &["--duration-s 10000000", "86400", "horizon"]);
     let o = run_line("covariance --duration-s 1000 --interval-s 1e-6", &[]);
-    assert_refused(&o, &["--interval-s 0.000001", "rows"]);
+    assert_refused(&o, &["--interval-s 1e-6", "rows"]);
 }
 
 /// Peak resident memory (kB) of a running process, from /proc.
