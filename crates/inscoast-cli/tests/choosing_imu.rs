@@ -121,6 +121,10 @@ fn bad_imu_input_is_one_line_naming_it() {
             vec!["design", "--coast-s", "1e5", "--group", "gyros"],
             "at most 86400",
         ),
+        (
+            vec!["design", "--coast-s", "1e-9", "--group", "gyros"],
+            "--coast-s 1e-9: is shorter than one IMU sample (0.01 s)",
+        ),
         // A real written as one word, not 300 digits.
         (
             vec!["covariance", "--duration-s", "1e300"],

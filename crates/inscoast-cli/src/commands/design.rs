@@ -304,7 +304,15 @@ pub fn run(a: DesignArgs) -> Result<String> {
         ));
     }
     let p = super::base_parameters(&a.common)?;
-    ModelConfig::new(&p)?;
+    let cfg = ModelConfig::new(&p)?;
+    if let Some(t) = a.coast_s.filter(|&t| t < cfg.dt_s) {
+        // Before the first sample no error has grown: every scale would trivially meet it.
+        return Err(anyhow!(
+            "--coast-s {}: is shorter than one IMU sample ({} s)",
+            inscoast::Value::Real(t),
+            inscoast::Value::Real(cfg.dt_s)
+        ));
+    }
     let staging = a
         .out
         .as_deref()
