@@ -7,7 +7,8 @@
 //!     target/release/examples/step_cost MODE TRUTH SAMPLES
 //! ```
 //!
-//! MODE `lone`: `Run::step` SAMPLES times; `fmu-step`: an instance stepped in 0.01 s
+//! MODE `lone`: `Run::step` SAMPLES times; `lone-errors`: the same, deriving the INS errors
+//! (`Run::errors`) after each step; `fmu-step`: an instance stepped in 0.01 s
 //! communication steps at imu_rate_hz = 100, reading nothing (fmi2DoStep alone); `fmu`: the
 //! same, reading the INS error outputs and σ after each step; `fmu-all`: reading every
 //! output (Real and Boolean, the deferred ones included) after each step; `fmu-shared` and
@@ -36,6 +37,16 @@ fn measured_lone(run: &mut Run, samples: u64) {
     }
 }
 
+/// A lone run that also derives its INS errors after every sample, as a program reading
+/// them would: the like-for-like baseline of the `fmu` mode's error outputs.
+#[inline(never)]
+fn measured_lone_errors(run: &mut Run, samples: u64) {
+    for _ in 0..samples {
+        run.step();
+        black_box(run.errors());
+    }
+}
+
 #[inline(never)]
 fn measured_fmu(inst: &mut Instance, reads: &Reads, samples: u64) {
     step_fmu(inst, reads, samples);
@@ -45,7 +56,7 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let [_, mode, truth, samples] = args.as_slice() else {
         eprintln!(
-            "usage: step_cost lone|fmu-step|fmu|fmu-all|fmu-shared|fmu-step-shared stationary|turn|inputs SAMPLES"
+            "usage: step_cost lone|lone-errors|fmu-step|fmu|fmu-all|fmu-shared|fmu-step-shared stationary|turn|inputs SAMPLES"
         );
         std::process::exit(2);
     };
@@ -66,10 +77,14 @@ fn main() {
         },
     };
     match mode.as_str() {
-        "lone" => {
+        "lone" | "lone-errors" => {
             let cfg = Arc::new(ModelConfig::new(&p).expect("valid"));
             let mut run = Run::new(cfg, 0);
-            measured_lone(&mut run, samples);
+            if mode == "lone" {
+                measured_lone(&mut run, samples);
+            } else {
+                measured_lone_errors(&mut run, samples);
+            }
         }
         "fmu-step" | "fmu" | "fmu-all" | "fmu-shared" | "fmu-step-shared" => {
             if mode.ends_with("-shared") {
