@@ -107,6 +107,8 @@ fn integrity_json_has_its_schema() {
 
 #[test]
 fn bad_integrity_input_is_one_line() {
+    let partial = std::env::temp_dir().join("inscoast-refused-partial.bin");
+    let partial = partial.to_str().unwrap();
     for (args, needle) in [
         (vec!["--risk", "0"], "--risk"),
         (vec!["--risk", "2"], "--risk"),
@@ -130,10 +132,26 @@ fn bad_integrity_input_is_one_line() {
             vec!["--times", "10,1e5"],
             "--times 100000: must be at most 86400 s",
         ),
+        // A partial holds every chunk's sums: 10⁸ runs would need tens of GB.
+        (
+            vec![
+                "--runs",
+                "100000000",
+                "--run-range",
+                "0..100000000",
+                "--partial",
+                partial,
+            ],
+            "GB of chunk sums",
+        ),
     ] {
         let out = bin().arg("integrity").args(&args).output().unwrap();
         assert_one_line_error(&out, &[needle]);
     }
+    assert!(
+        !std::path::Path::new(partial).exists(),
+        "a refused partial was written"
+    );
 }
 
 /// A small configuration with every kind of run set: two IS limits, plain Monte Carlo of a

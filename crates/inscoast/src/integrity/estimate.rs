@@ -15,7 +15,7 @@
 //! mixture component from a stream of its own. Memory is flat in the number of runs.
 
 use super::proposal::Proposal;
-use crate::campaign::{Axis, CHUNK_RUNS, TruthScales, samples_in};
+use crate::campaign::{Axis, CHUNK_RUNS, MAX_MEMORY_BYTES, TruthScales, samples_in};
 use crate::config::{ModelConfig, Trajectory};
 use crate::math;
 use crate::rng::Streams;
@@ -57,6 +57,14 @@ pub struct IsSpec {
 }
 
 impl IsSpec {
+    /// Bytes (about) that one chunk's sums take in memory and in a partial file: a run range
+    /// keeps one such set per [`CHUNK_RUNS`] runs, so that parts merge in index order.
+    pub fn chunk_sums_bytes(&self) -> u64 {
+        let limits = self.horizontal_limits_m.len() + self.vertical_limits_m.len();
+        let n_sums = limits * self.times_s.len() * 2;
+        (n_sums * std::mem::size_of::<Sums>() + std::mem::size_of::<ChunkSums>()) as u64
+    }
+
     /// The estimate times as IMU sample indices, checked.
     pub fn samples(&self, dt_s: f64) -> Result<Vec<u64>, ValueError> {
         if self.runs < 2 {
@@ -558,6 +566,20 @@ pub fn run_chunks(
             format!(
                 "must start at a multiple of {CHUNK_RUNS} and end at one or at {} (the chunks the sums are reduced over)",
                 spec.runs
+            ),
+        ));
+    }
+    let chunks = runs.end.div_ceil(CHUNK_RUNS) - runs.start / CHUNK_RUNS;
+    let bytes = chunks.saturating_mul(spec.chunk_sums_bytes());
+    if bytes > MAX_MEMORY_BYTES {
+        return Err(ValueError::new(
+            "run range",
+            shown,
+            format!(
+                "keeps {chunks} chunks' sums, about {:.1} GB, more than the {:.1} GB a run range may hold: use ranges of at most {} runs",
+                bytes as f64 / 1e9,
+                MAX_MEMORY_BYTES as f64 / 1e9,
+                MAX_MEMORY_BYTES / spec.chunk_sums_bytes() * CHUNK_RUNS
             ),
         ));
     }

@@ -179,3 +179,19 @@ fn more_estimate_times_than_the_bound_are_refused_before_any_run() {
     assert_eq!(e.variable, "times");
     assert!(e.rule.contains("at most 10000"), "{e}");
 }
+
+#[test]
+fn a_run_range_whose_chunk_sums_outgrow_the_memory_bound_is_refused_before_any_run() {
+    let cfg = cfg(SourceSet::ALL);
+    let spec = is_spec(1 << 40, &[1.0, 2.0], &[15.3], &[5.3]);
+    // 2 limits × 2 times × 2 events of 24 bytes, plus the chunk's own fields.
+    assert!(spec.chunk_sums_bytes() >= 192);
+    let e = run_chunks(&cfg, &spec, None, 0..1 << 40, &|_| {}).unwrap_err();
+    assert_eq!(e.variable, "run range");
+    assert!(e.rule.contains("GB a run range may hold"), "{e}");
+    // A range within the bound runs (nothing is refused for its size).
+    assert_eq!(
+        run_chunks(&cfg, &spec, None, 0..32, &|_| {}).unwrap().len(),
+        2
+    );
+}

@@ -16,7 +16,7 @@ use crate::commands::{CommonArgs, command_line, pool, progress};
 use crate::output::{StagedFile, Staging, say};
 use crate::params;
 use anyhow::{Context as _, Result, anyhow, bail};
-use inscoast::campaign::CHUNK_RUNS;
+use inscoast::campaign::{CHUNK_RUNS, MAX_MEMORY_BYTES};
 use inscoast::integrity::{ChunkSums, reduce, run_chunks};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -91,6 +91,26 @@ pub fn partial(settings: &Settings, range: &str, path: &Path, common: &CommonArg
     let prep = pool.install(|| prepare(settings))?;
     let total = prep.total_runs();
     check_range(range, a, b, total)?;
+    // Every run set's chunk sums are held until the file is written: bounded before any run.
+    let per_chunk: u64 = prep.jobs.iter().map(|j| j.spec.chunk_sums_bytes()).sum();
+    let bytes: u64 = prep
+        .jobs
+        .iter()
+        .map(|j| {
+            let end = b.min(j.spec.runs);
+            let chunks = end.div_ceil(CHUNK_RUNS).saturating_sub(a / CHUNK_RUNS);
+            chunks.saturating_mul(j.spec.chunk_sums_bytes())
+        })
+        .fold(0, u64::saturating_add);
+    if bytes > MAX_MEMORY_BYTES {
+        bail!(
+            "--run-range {range}: its partial would hold about {:.1} GB of chunk sums ({} run sets), more than {:.1} GB; use ranges of at most {} runs",
+            bytes as f64 / 1e9,
+            prep.jobs.len(),
+            MAX_MEMORY_BYTES as f64 / 1e9,
+            MAX_MEMORY_BYTES / per_chunk.max(1) * CHUNK_RUNS
+        );
+    }
     // The seed as it takes effect, so that a default and an explicit equal seed merge.
     let mut settings = settings.clone();
     settings.model.seed = u32::try_from(prep.cfg.seed).ok();
