@@ -128,3 +128,18 @@ fn a_trillion_run_campaign_streams_in_flat_memory() {
         assert!(rss_kb < 200_000, "{command}: {rss_kb} kB resident");
     }
 }
+
+#[test]
+fn a_campaign_partial_too_large_to_hold_is_refused_with_a_shorter_range_advised() {
+    // A partial keeps every block's statistics at every output time: 10⁸ runs need 5.5 GB.
+    let file = absent("huge-partial");
+    let o = run_line(
+        "campaign --runs 100000000 --run-range 0..100000000 --partial {}",
+        &[&file],
+    );
+    assert_refused(
+        &o,
+        &["output_interval_s = 0.1", "GB", "a shorter run range"],
+    );
+    assert!(!file.exists());
+}

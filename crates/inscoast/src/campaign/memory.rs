@@ -141,11 +141,17 @@ pub(super) fn plan_for(
         if run_major <= MAX_MEMORY_BYTES {
             return Ok(plan(SeriesLayout::RunMajor, run_major));
         }
+        // A partial keeps every block's statistics, so its runs count as much as its times.
+        let advice = if blocks > 0 {
+            "use a longer interval or a shorter run range (--run-range: a partial keeps the statistics of every block of runs)"
+        } else {
+            "use a longer interval (the campaign command streams its series and has no such limit)"
+        };
         return Err(ValueError::new(
             "output_interval_s",
             spec.output_interval_s,
             format!(
-                "gives {n_out} output times over duration_s = {} s, whose statistics need about {:.1} GB held at once, more than the {:.1} GB a campaign may use: use a longer interval (the campaign command streams its series and has no such limit)",
+                "gives {n_out} output times over duration_s = {} s, whose statistics need about {:.1} GB held at once, more than the {:.1} GB a campaign may use: {advice}",
                 spec.duration_s,
                 run_major as f64 / 1e9,
                 MAX_MEMORY_BYTES as f64 / 1e9
