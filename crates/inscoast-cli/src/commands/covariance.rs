@@ -3,13 +3,13 @@
 //! [`inscoast::covariance::predict`]. No random numbers: the numbers are the linearised
 //! model's exact moments, the reference the Monte Carlo is checked against.
 
-use super::{CommonArgs, base_parameters, seconds_parser};
+use super::{CommonArgs, base_parameters, seconds_parser, within_horizon};
 use crate::{params, study};
 use anyhow::{Result, anyhow};
 use clap::Args;
 use inscoast::campaign::Scenario;
 use inscoast::campaign::scenario_config;
-use inscoast::covariance::{HORIZON_S, NavMoments, predict};
+use inscoast::covariance::{NavMoments, predict};
 use inscoast::{ModelConfig, Value};
 use std::fmt::Write as _;
 
@@ -19,12 +19,7 @@ const MAX_ROWS: f64 = 100_000.0;
 /// Output times 0, Δ, 2Δ, …, T (the last one exactly T); refused beyond the companion's
 /// horizon or [`MAX_ROWS`] rows.
 pub fn times(duration_s: f64, interval_s: f64) -> Result<Vec<f64>> {
-    if duration_s > HORIZON_S {
-        return Err(anyhow!(
-            "--duration-s {}: must be at most {HORIZON_S} s, the covariance companion's horizon (its linearised variance overflows beyond about 55 h)",
-            Value::Real(duration_s)
-        ));
-    }
+    within_horizon("--duration-s", duration_s)?;
     if duration_s / interval_s > MAX_ROWS {
         return Err(anyhow!(
             "--interval-s {}: gives more than {MAX_ROWS} rows over {} s; use at least {} s",

@@ -10,7 +10,7 @@ use anyhow::{Result, anyhow};
 use inscoast::covariance::HORIZON_S;
 use inscoast::imu_spec::PRESETS;
 use inscoast::math;
-use inscoast::{ModelConfig, Parameters};
+use inscoast::{ModelConfig, Parameters, Value};
 use std::fmt::Write as _;
 use std::sync::Arc;
 
@@ -309,8 +309,8 @@ pub fn run(a: DesignArgs) -> Result<String> {
         // Before the first sample no error has grown: every scale would trivially meet it.
         return Err(anyhow!(
             "--coast-s {}: is shorter than one IMU sample ({} s)",
-            inscoast::Value::Real(t),
-            inscoast::Value::Real(cfg.dt_s)
+            Value::Real(t),
+            Value::Real(cfg.dt_s)
         ));
     }
     let staging = a

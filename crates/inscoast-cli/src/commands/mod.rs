@@ -17,6 +17,7 @@ use anyhow::{Context as _, Result, anyhow};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use inscoast::campaign::{CampaignSpec, Scenario, run_campaign, scenario_config};
+use inscoast::covariance::HORIZON_S;
 use inscoast::{Parameters, Value};
 use serde::{Deserialize, Serialize};
 use std::io::IsTerminal;
@@ -73,6 +74,18 @@ pub fn seed_parser(s: &str) -> Result<u32, String> {
         |&n: &u32| i32::try_from(n).is_ok(),
         "must be a whole number from 0 to 2147483647 (the FMU's Integer seed)",
     )
+}
+
+/// A time the covariance companion must reach (`--duration-s`, `--times`): at most its
+/// horizon, refused naming the flag before the companion is asked.
+pub fn within_horizon(flag: &str, t_s: f64) -> Result<()> {
+    if t_s > HORIZON_S {
+        return Err(anyhow!(
+            "{flag} {}: must be at most {HORIZON_S} s, the covariance companion's horizon (its linearised variance overflows beyond about 55 h)",
+            Value::Real(t_s)
+        ));
+    }
+    Ok(())
 }
 
 /// A duration or an interval (s): finite and > 0.

@@ -569,7 +569,8 @@ pub fn run_chunks(
             ),
         ));
     }
-    let chunks = runs.end.div_ceil(CHUNK_RUNS) - runs.start / CHUNK_RUNS;
+    let covered = chunk_range(&runs);
+    let chunks = covered.end - covered.start;
     let bytes = chunks.saturating_mul(spec.chunk_sums_bytes());
     if bytes > MAX_MEMORY_BYTES {
         return Err(ValueError::new(
@@ -586,6 +587,11 @@ pub fn run_chunks(
     chunks_of(&runner, runs, progress)
 }
 
+/// The indices of the chunks of [`CHUNK_RUNS`] runs that cover the run range `runs`.
+pub fn chunk_range(runs: &std::ops::Range<u64>) -> std::ops::Range<u64> {
+    runs.start / CHUNK_RUNS..runs.end.div_ceil(CHUNK_RUNS)
+}
+
 /// The chunks `runner` computes for the (checked) run range `runs`, in index order.
 fn chunks_of(
     runner: &ExceedanceRunner,
@@ -593,15 +599,11 @@ fn chunks_of(
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Vec<ChunkSums>, ValueError> {
     let mut out = Vec::new();
-    runner.drive(
-        runs.start / CHUNK_RUNS,
-        runs.end.div_ceil(CHUNK_RUNS),
-        progress,
-        &mut |ch| {
-            out.push(ch);
-            Ok(())
-        },
-    )?;
+    let chunks = chunk_range(&runs);
+    runner.drive(chunks.start, chunks.end, progress, &mut |ch| {
+        out.push(ch);
+        Ok(())
+    })?;
     Ok(out)
 }
 

@@ -28,7 +28,7 @@ pub mod tilt;
 
 pub use coast::{CoastTime, coast_time_at_risk};
 pub use estimate::{
-    ChunkSums, Estimate, Event, IsSpec, MAX_TIMES, RunSet, reduce, run_chunks, run_set,
+    ChunkSums, Estimate, Event, IsSpec, MAX_TIMES, RunSet, chunk_range, reduce, run_chunks, run_set,
 };
 pub use linearisation::Linearisation;
 pub use proposal::{Proposal, ProposalOptions};

@@ -4,10 +4,10 @@
 
 use super::Settings;
 use super::doc::axis_name;
+use crate::commands::within_horizon;
 use crate::params;
 use anyhow::{Result, anyhow, bail};
 use inscoast::campaign::{Axis, scenario_config};
-use inscoast::covariance::HORIZON_S;
 use inscoast::integrity::{
     self, IsSpec, KOverride, Linearisation, MixtureOptions, Proposal, ProposalOptions,
     ProtectionLevel, VplMethod, protection_levels_with,
@@ -141,24 +141,16 @@ pub fn prepare(s: &Settings) -> Result<IntegrityPlan> {
         bail!("--limit-m and --vertical-limit-m: at least one alert limit is needed");
     }
     // The proposal and the protection levels come from the covariance companion.
-    let beyond_horizon = |flag: &str, t: f64| {
-        anyhow!(
-            "{flag} {}: must be at most {HORIZON_S} s, the covariance companion's horizon (the proposal and protection levels come from it)",
-            Value::Real(t)
-        )
-    };
     let times = match &s.times {
         Some(t) => {
             let times = parse_list("--times", t, false)?;
-            if let Some(&t) = times.iter().find(|&&t| t > HORIZON_S) {
-                return Err(beyond_horizon("--times", t));
+            for &t in &times {
+                within_horizon("--times", t)?;
             }
             times
         }
-        None if s.duration_s > HORIZON_S => {
-            return Err(beyond_horizon("--duration-s", s.duration_s));
-        }
         None => {
+            within_horizon("--duration-s", s.duration_s)?;
             // Checked before the list is made: a tiny interval would fill the memory first.
             let n = s.duration_s / s.interval_s;
             if n > integrity::MAX_TIMES as f64 {

@@ -17,7 +17,7 @@ use crate::output::{StagedFile, Staging, say};
 use crate::params;
 use anyhow::{Context as _, Result, anyhow, bail};
 use inscoast::campaign::{CHUNK_RUNS, MAX_MEMORY_BYTES};
-use inscoast::integrity::{ChunkSums, reduce, run_chunks};
+use inscoast::integrity::{ChunkSums, chunk_range, reduce, run_chunks};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -97,9 +97,11 @@ pub fn partial(settings: &Settings, range: &str, path: &Path, common: &CommonArg
         .jobs
         .iter()
         .map(|j| {
-            let end = b.min(j.spec.runs);
-            let chunks = end.div_ceil(CHUNK_RUNS).saturating_sub(a / CHUNK_RUNS);
-            chunks.saturating_mul(j.spec.chunk_sums_bytes())
+            let chunks = chunk_range(&(a..b.min(j.spec.runs)));
+            chunks
+                .end
+                .saturating_sub(chunks.start)
+                .saturating_mul(j.spec.chunk_sums_bytes())
         })
         .fold(0, u64::saturating_add);
     if bytes > MAX_MEMORY_BYTES {
